@@ -1,0 +1,39 @@
+# explorekit: one exploration episode. Override anything on the command line, e.g.
+#   explorekit run strategy=ig map=kth_50052750 seed=3 beta=-2
+defaults:
+  - explorekit_schema
+  - simulator: grid2d
+  - map: kth_50052750
+  - strategy: nf
+  - saliency: none
+  - termination: [frontiers_exhausted, time_budget]
+  - tracking: mlflow
+  - _self_
+
+seed: 0
+# Weight of the saliency term beta * S(f); negative values avoid salient frontiers.
+beta: 0.0
+
+frontiers:
+  min_size_m: 0.5
+  blacklist_after: 3
+  blacklist_radius_m: 0.5
+
+runner:
+  no_progress_decisions: 40
+  progress: true
+
+# null: Hydra's run/job folder.
+output_dir: null
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  callbacks:
+    tracking:
+      _target_: explorekit.tracking.PrepareTracking
+  job:
+    chdir: false

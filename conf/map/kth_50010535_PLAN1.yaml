@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50010535_PLAN1 (596x2057 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50010535_PLAN1
+start: [16.05, 30.75, 0.0]

@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50010535_PLAN2 (601x2058 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50010535_PLAN2
+start: [20.35, 30.95, 0.0]

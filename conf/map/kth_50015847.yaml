@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50015847 (883x2653 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50015847
+start: [55.95, 68.35, 0.0]

@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50015848 (880x2642 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50015848
+start: [226.25, 68.35, 0.0]

@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50052748 (435x857 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50052748
+start: [56.65, 7.15, 0.0]

@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50052752 (256x786 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50052752
+start: [9.15, 20.45, 0.0]

@@ -1,0 +1,5 @@
+# Bundled KTH floor plan 50052754 (256x786 cells at 0.1 m).
+# start: the default start pose [x, y, theta] (m, rad), in free space clear of walls.
+source: bundled
+id: kth_50052754
+start: [5.15, 20.55, 0.0]

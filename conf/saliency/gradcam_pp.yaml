@@ -1,0 +1,8 @@
+# pytorch-grad-cam Grad-CAM++ of the not-explored class.
+name: gradcam_pp
+checkpoint: null
+theta: 0.1
+threshold: 0.5
+every_k: 1
+image_size: null
+target_layer: features.-1

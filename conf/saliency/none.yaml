@@ -1,0 +1,2 @@
+# S(f) = 0: the base strategies.
+name: none

@@ -1,0 +1,13 @@
+# The embedded simulator: a point robot with a 2-D LiDAR on the ground-truth grid.
+name: grid2d
+robot_radius_m: 0.2
+speed_mps: 0.5
+turn_rate_dps: 90.0
+scan_every_m: 0.25
+max_time_s: 100000.0
+lidar:
+  range_m: 10.0
+  fov_deg: 360.0
+  beams: 360
+  noise_sigma_m: 0.01
+  dropout: 0.0

@@ -1,0 +1,7 @@
+# The learned termination criterion: explored when P(explored) >= threshold. mode: record (the paper) | stop
+cnn:
+  name: cnn
+  threshold: 0.5
+  mode: record
+  every_k: 1
+  checkpoint: null

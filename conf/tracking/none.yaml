@@ -1,0 +1,2 @@
+# No tracking: results are only written to the run folder.
+backend: none

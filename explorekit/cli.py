@@ -1,0 +1,142 @@
+"""The ``explorekit`` command: ``run`` (the Hydra app) and ``plugins``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from explorekit.hookspecs import hookimpl
+from explorekit.maps import MapFormatError, StartPoseError
+from explorekit.plugins import PluginError, default_registry
+from explorekit.results import DecisionRecord, RunResult
+from explorekit.validation import ConfigError
+
+USAGE = """usage: explorekit <command> [args]
+
+commands:
+  run [hydra overrides]   run one episode, or a sweep with -m (e.g. explorekit run -m strategy=nf,ig seed=0,1)
+  plugins                 list every registered strategy, saliency provider, termination criterion,
+                          simulator and map source, with the package that provides it
+"""
+
+INPUT_ERRORS = (ConfigError, MapFormatError, StartPoseError, PluginError)
+
+
+class ProgressBar:
+    """A tqdm bar of coverage (%) with simulated time, updated after every decision."""
+
+    def __init__(self, label: str) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=100.0, desc=label, unit="%", bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+
+    @hookimpl
+    def explorekit_decision(self, record: DecisionRecord) -> None:
+        self.bar.n = round(100.0 * record.coverage, 1)
+        self.bar.set_postfix_str(f"sim {record.time_s:7.1f} s, decision {record.decision}")
+
+    @hookimpl
+    def explorekit_run_end(self, result: RunResult, output_dir: Path) -> None:
+        self.bar.n = round(100.0 * result.final_coverage, 1)
+        self.bar.refresh()
+        self.bar.close()
+
+
+def format_table(result: RunResult) -> str:
+    """The A_x table of one run, with path length and wall time."""
+    def cell(value: float | None) -> str:
+        return "never" if value is None else f"{value:.1f}"
+
+    heads = list(result.a_x) + ["T_bar", "path (m)", "wall (s)"]
+    values = [cell(v) for v in result.a_x.values()] + [cell(result.t_bar), f"{result.path_length_m:.1f}", f"{result.wall_time_s:.2f}"]
+    widths = [max(len(h), len(v)) for h, v in zip(heads, values)]
+    line = lambda items: "  ".join(item.rjust(w) for item, w in zip(items, widths))  # noqa: E731
+    speed = result.sim_time_s / result.wall_time_s if result.wall_time_s > 0 else float("inf")
+    return "\n".join([
+        f"map {result.map_id}  seed {result.seed}  status {result.status}  coverage {100 * result.final_coverage:.2f}%  "
+        f"sim {result.sim_time_s:.1f} s  ({speed:.0f}x real time)",
+        line(heads),
+        line(values),
+        "A_x: simulated seconds to cover x% of the reachable area.",
+    ])
+
+
+def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    from explorekit.runner import run_episode
+    from explorekit.tracking import MlflowObserver, git_commit, resolve_tracking_uri
+
+    hydra_cfg = HydraConfig.get()
+    multirun = hydra_cfg.mode == RunMode.MULTIRUN
+    output_dir = Path(cfg.output_dir or hydra_cfg.runtime.output_dir)
+    observers: list[object] = []
+    tracking = cfg.get("tracking") or {}
+    if tracking.get("backend") == "mlflow":
+        uri = resolve_tracking_uri(tracking.get("uri"), hydra_cfg.runtime.cwd)
+        tags = {"git_commit": git_commit(hydra_cfg.runtime.cwd), "job_num": str(hydra_cfg.job.num if multirun else 0),
+                "sweep_id": hydra_cfg.sweep.dir if multirun else "", "overrides": " ".join(hydra_cfg.overrides.task)}
+        observers.append(MlflowObserver(uri, tracking.get("experiment", "explorekit"), tags))
+    elif tracking.get("backend") not in (None, "none"):
+        raise ConfigError(f"tracking.backend={tracking.get('backend')!r} must be 'mlflow' or 'none'")
+    if cfg.runner.progress and not multirun:
+        observers.append(ProgressBar(f"{cfg.map.get('id') or 'map'} {cfg.strategy.name} seed {cfg.seed}"))
+    try:
+        result = run_episode(cfg, output_dir, observers=tuple(observers))
+    except INPUT_ERRORS as exc:
+        print(f"explorekit: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(format_table(result))
+    print(f"results in {output_dir}")
+    if result.status == "failed":
+        print(f"explorekit: the run failed: {result.reason}", file=sys.stderr)
+        if not multirun:
+            raise SystemExit(1)
+    return result.summary()
+
+
+def run(argv: list[str]) -> None:
+    """The Hydra app behind ``explorekit run``."""
+    import hydra
+
+    from explorekit.config import conf_dir
+
+    app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(_hydra_task)
+    sys.argv = ["explorekit run", *argv]
+    app()
+
+
+def list_plugins() -> None:
+    """Print every registered component with the plugin and distribution providing it."""
+    rows = [(c.kind, c.name, c.plugin, c.distribution) for c in default_registry().all()]
+    heads = ("kind", "name", "plugin", "package")
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
+    for row in [heads, *rows]:
+        print("  ".join(v.ljust(w) for v, w in zip(row, widths)).rstrip())
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        return
+    command, rest = args[0], args[1:]
+    try:
+        if command == "run":
+            run(rest)
+        elif command == "plugins":
+            list_plugins()
+        else:
+            print(f"explorekit: unknown command {command!r}\n\n{USAGE}", file=sys.stderr)
+            raise SystemExit(2)
+    except PluginError as exc:
+        print(f"explorekit: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""Frontier detection: free cells 8-adjacent to unknown cells, grouped into chains (pure functions)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from explorekit.grid import OccupancyGrid
+
+_RING = np.ones((3, 3), dtype=np.uint8)
+_SNAP_WINDOWS = (2, 5, 10, 20, 40, 80)
+
+
+@dataclass(frozen=True, eq=False)
+class Frontier:
+    """A chain of frontier cells; ``centroid_cell`` is where the robot is sent (row, col)."""
+
+    id: int
+    cells: np.ndarray
+    centroid_cell: tuple[int, int]
+    size: int
+
+    @property
+    def mean_cell(self) -> tuple[float, float]:
+        """The unsnapped centroid of the chain's cells."""
+        mean = self.cells.mean(axis=0)
+        return float(mean[0]), float(mean[1])
+
+
+def frontier_mask(known: OccupancyGrid) -> np.ndarray:
+    """Free cells with at least one unknown cell among their 8 neighbours."""
+    unknown_near = cv2.dilate(known.unknown.astype(np.uint8), _RING, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return known.free & (unknown_near > 0)
+
+
+def detect_frontiers(known: OccupancyGrid, min_size_cells: int = 1) -> list[Frontier]:
+    """8-connected frontier chains of at least ``min_size_cells`` cells, in row-major order of their first cell.
+
+    The centroid is the chain cell nearest to the chain's mean; ``snap_to_reachable`` then moves it to
+    a cell the robot can reach.
+    """
+    mask = frontier_mask(known).astype(np.uint8)
+    count, labels = cv2.connectedComponents(mask, connectivity=8, ltype=cv2.CV_32S)
+    if count <= 1:
+        return []
+    rows, cols = np.nonzero(labels)
+    ids = labels[rows, cols]
+    order = np.argsort(ids, kind="stable")
+    rows, cols, ids = rows[order], cols[order], ids[order]
+    bounds = np.searchsorted(ids, np.arange(1, count + 1))
+    frontiers: list[Frontier] = []
+    for k in range(count - 1):
+        lo, hi = bounds[k], bounds[k + 1]
+        if hi - lo < min_size_cells:
+            continue
+        cells = np.stack([rows[lo:hi], cols[lo:hi]], axis=1).astype(np.int32)
+        mean = cells.mean(axis=0)
+        nearest = cells[int(np.argmin(((cells - mean) ** 2).sum(axis=1)))]
+        frontiers.append(Frontier(len(frontiers), cells, (int(nearest[0]), int(nearest[1])), int(hi - lo)))
+    return frontiers
+
+
+def snap_to_reachable(frontier: Frontier, reachable: np.ndarray) -> tuple[int, int] | None:
+    """The reachable cell nearest (Euclidean) to the frontier's mean, searched in growing windows; None if none."""
+    height, width = reachable.shape
+    mr, mc = frontier.mean_cell
+    r0, c0 = int(math.floor(mr)), int(math.floor(mc))
+    for half in _SNAP_WINDOWS:
+        top, left = max(0, r0 - half), max(0, c0 - half)
+        window = reachable[top : min(height, r0 + half + 1), left : min(width, c0 + half + 1)]
+        rows, cols = np.nonzero(window)
+        if rows.size:
+            d2 = (rows + top - mr) ** 2 + (cols + left - mc) ** 2
+            best = int(np.argmin(d2))
+            if d2[best] <= half * half:
+                return int(rows[best] + top), int(cols[best] + left)
+    return None

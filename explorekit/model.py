@@ -1,0 +1,268 @@
+"""The termination classifier: EfficientNet-B1 with a 2-class head, its checkpoint file and preprocessing.
+
+Classes are ``("not-explored", "explored")`` in this order. A checkpoint is one ``torch.save`` file
+holding the weights, their sha256 and the metadata that training and inference must agree on
+(architecture, input size, class names, label-rule version, preprocessing, rendering, training
+data summary, metrics). ``load_checkpoint`` refuses anything else with a ``CheckpointError``.
+
+Preprocessing: the grey map image (uint8) is scaled to [0, 1], copied to three channels and
+normalised with the ImageNet mean/std, the statistics of the pretrained weights the paper
+fine-tuned; the values used are stored in the checkpoint, and inference reads them from there.
+
+``get_classifier`` caches one model per checkpoint file for the whole process, so the ``cnn``
+termination criterion and the saliency providers share it. torch is imported lazily by callers:
+importing this module imports torch, so import it only where a network is needed.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import pickle
+import re
+import time
+import zipfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torchvision
+
+from explorekit.render import DEFAULT_MARGIN_M, DEFAULT_SIZE
+
+ARCHITECTURE = "torchvision.efficientnet_b1"
+CLASS_NAMES: tuple[str, str] = ("not-explored", "explored")
+NOT_EXPLORED, EXPLORED = 0, 1
+IMAGENET_MEAN: tuple[float, float, float] = (0.485, 0.456, 0.406)
+IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
+CHECKPOINT_FORMAT = "explorekit-termination-checkpoint"
+CHECKPOINT_FORMAT_VERSION = 1
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "data" / "termination_b1.pt"
+TRAIN_HINT = "train one with `python -m training.train` (see training/README) or pass checkpoint=<path>"
+THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
+MAX_DEFAULT_THREADS = 8
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, corrupt, or not a compatible termination classifier."""
+
+
+@dataclass(frozen=True)
+class CheckpointMetadata:
+    """What a checkpoint says about its model; everything inference needs to reproduce training.
+
+    ``normalisation`` holds the per-channel ``mean`` and ``std`` applied after scaling to [0, 1];
+    ``render`` holds the ``margin_m`` and ``interpolation`` used to draw the training images.
+    """
+
+    architecture: str = ARCHITECTURE
+    input_size: int = DEFAULT_SIZE
+    class_names: tuple[str, ...] = CLASS_NAMES
+    label_rule_version: str = "unlabelled"
+    training_data: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    normalisation: dict[str, list[float]] = field(
+        default_factory=lambda: {"mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
+    )
+    render: dict[str, Any] = field(default_factory=lambda: {"margin_m": DEFAULT_MARGIN_M, "interpolation": "nearest"})
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.input_size, int) or not 32 <= self.input_size <= 4096:
+            raise CheckpointError(f"checkpoint input_size={self.input_size!r} must be an integer in [32, 4096]")
+        for key in ("mean", "std"):
+            values = self.normalisation.get(key)
+            if values is None or len(values) != 3:
+                raise CheckpointError(f"checkpoint normalisation.{key} must hold 3 values, got {values!r}")
+        if any(v <= 0 for v in self.normalisation["std"]):
+            raise CheckpointError(f"checkpoint normalisation.std must be > 0, got {self.normalisation['std']}")
+
+
+@dataclass(frozen=True, eq=False)
+class Classifier:
+    """A loaded termination classifier: the network in eval mode, its metadata and weight hash."""
+
+    module: torch.nn.Module
+    metadata: CheckpointMetadata
+    weights_sha256: str
+    path: Path | None = None
+
+    @property
+    def input_size(self) -> int:
+        return self.metadata.input_size
+
+    def preprocess(self, image: np.ndarray) -> torch.Tensor:
+        """Grey uint8 image (input_size²) → normalised float tensor [1, 3, H, W]."""
+        image = np.asarray(image)
+        expected = (self.input_size, self.input_size)
+        if image.dtype != np.uint8 or image.shape != expected:
+            raise ValueError(
+                f"classifier input must be a grey uint8 image of shape {expected}, got {image.dtype} {image.shape}"
+            )
+        grey = torch.from_numpy(image).to(torch.float32).div_(255.0)
+        mean = torch.tensor(self.metadata.normalisation["mean"], dtype=torch.float32).view(3, 1, 1)
+        std = torch.tensor(self.metadata.normalisation["std"], dtype=torch.float32).view(3, 1, 1)
+        return ((grey.expand(3, *expected) - mean) / std).unsqueeze(0)
+
+    def p_explored(self, image: np.ndarray) -> float:
+        """P(explored) for one map image, forward only."""
+        with torch.inference_mode():
+            logits = self.module(self.preprocess(image))
+        return float(torch.softmax(logits, dim=1)[0, EXPLORED])
+
+
+def build_model(num_classes: int = len(CLASS_NAMES)) -> torch.nn.Module:
+    """A freshly initialised EfficientNet-B1 (never downloads weights) with a ``num_classes`` head."""
+    return torchvision.models.efficientnet_b1(weights=None, num_classes=num_classes)
+
+
+def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
+    """A sha256 over the names, dtypes, shapes and bytes of a state dict, in name order."""
+    digest = hashlib.sha256()
+    for name in sorted(state_dict):
+        tensor = state_dict[name].detach().cpu().contiguous()
+        digest.update(f"{name}|{tensor.dtype}|{tuple(tensor.shape)}|".encode())
+        digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return digest.hexdigest()
+
+
+def save_checkpoint(path: str | Path, model: torch.nn.Module, metadata: CheckpointMetadata) -> Path:
+    """Write ``model``'s weights and ``metadata`` as one checkpoint file (atomically) and return its path.
+
+    ``metadata.training_data`` and ``metadata.metrics`` must hold plain Python values (str, numbers,
+    lists, dicts): the file is read back with ``torch.load(weights_only=True)``.
+    """
+    path = Path(path)
+    state_dict = {name: tensor.detach().cpu().clone() for name, tensor in model.state_dict().items()}
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": CHECKPOINT_FORMAT_VERSION,
+        "metadata": {**asdict(metadata), "class_names": list(metadata.class_names)},
+        "weights_sha256": weights_sha256(state_dict),
+        "state_dict": state_dict,
+        "saved": {"time_unix": time.time(), "torch": str(torch.__version__), "torchvision": str(torchvision.__version__)},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: str | Path | None = None) -> Classifier:
+    """Load and verify a checkpoint (``None`` → ``DEFAULT_CHECKPOINT``) into an eval-mode ``Classifier``.
+
+    Raises ``CheckpointError`` for a missing file, a truncated or corrupt file, a weight hash that
+    does not match, another architecture, other class names, or weights that do not fit B1.
+    """
+    path = Path(path) if path is not None else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise CheckpointError(f"termination checkpoint {path} does not exist; {TRAIN_HINT}")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        if "Weights only load failed" not in str(error):
+            raise CheckpointError(f"termination checkpoint {path} is truncated or corrupt ({error}); {TRAIN_HINT}") from error
+        found = re.search(r"GLOBAL (\S+)", str(error))
+        raise CheckpointError(
+            f"termination checkpoint {path} holds a Python object ({found.group(1) if found else 'unknown'}) "
+            "besides tensors and plain data (str, numbers, lists, dicts); explorekit does not unpickle those"
+        ) from error
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as error:
+        raise CheckpointError(
+            f"termination checkpoint {path} is truncated or corrupt ({type(error).__name__}: {str(error)[:200]}); {TRAIN_HINT}"
+        ) from error
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{path} is not an explorekit termination checkpoint (no '{CHECKPOINT_FORMAT}' header; "
+            f"a bare state dict or another tool's file?); {TRAIN_HINT}"
+        )
+    if payload.get("format_version") != CHECKPOINT_FORMAT_VERSION:
+        raise CheckpointError(
+            f"checkpoint {path} has format_version {payload.get('format_version')!r}; "
+            f"this explorekit reads version {CHECKPOINT_FORMAT_VERSION}"
+        )
+    metadata = _metadata(path, payload.get("metadata"))
+    state_dict = payload.get("state_dict")
+    if not isinstance(state_dict, dict):
+        raise CheckpointError(f"checkpoint {path} holds no state_dict")
+    digest = weights_sha256(state_dict)
+    if digest != payload.get("weights_sha256"):
+        raise CheckpointError(
+            f"checkpoint {path} is corrupt: its weights hash to {digest[:16]}…, "
+            f"the file records {str(payload.get('weights_sha256'))[:16]}…"
+        )
+    model = build_model(len(metadata.class_names))
+    try:
+        model.load_state_dict(state_dict, strict=True)
+    except RuntimeError as error:
+        raise CheckpointError(
+            f"checkpoint {path} says {ARCHITECTURE} but its weights do not fit that network: {str(error)[:300]}"
+        ) from error
+    return Classifier(module=model.eval(), metadata=metadata, weights_sha256=digest, path=path.resolve())
+
+
+def _metadata(path: Path, raw: Any) -> CheckpointMetadata:
+    if not isinstance(raw, dict):
+        raise CheckpointError(f"checkpoint {path} holds no metadata dict")
+    architecture = raw.get("architecture")
+    if architecture != ARCHITECTURE:
+        raise CheckpointError(f"checkpoint {path} is a {architecture!r} model; explorekit needs {ARCHITECTURE!r}; {TRAIN_HINT}")
+    class_names = tuple(raw.get("class_names", ()))
+    if class_names != CLASS_NAMES:
+        raise CheckpointError(f"checkpoint {path} has classes {class_names}; explorekit needs {CLASS_NAMES} in this order")
+    known = CheckpointMetadata.__dataclass_fields__
+    unknown = sorted(set(raw) - set(known))
+    if unknown:
+        raise CheckpointError(f"checkpoint {path} has unknown metadata keys {unknown}")
+    try:
+        return CheckpointMetadata(**{**raw, "class_names": class_names})
+    except TypeError as error:
+        raise CheckpointError(f"checkpoint {path} has malformed metadata: {error}") from error
+
+
+def configure_torch_threads(threads: int | None = None) -> int:
+    """Set torch's intra-op thread count and return it.
+
+    ``threads`` wins, then the ``EXPLOREKIT_TORCH_THREADS`` environment variable, then
+    ``min(os.cpu_count(), 8)``: beyond 8 threads one small-batch CNN forward gains little, and
+    parallel sweep jobs should set fewer.
+    """
+    if threads is None and os.environ.get(THREADS_ENV):
+        try:
+            threads = int(os.environ[THREADS_ENV])
+        except ValueError:
+            raise ValueError(f"{THREADS_ENV}={os.environ[THREADS_ENV]!r} is not an integer") from None
+    if threads is None:
+        threads = min(os.cpu_count() or 1, MAX_DEFAULT_THREADS)
+    if not 1 <= threads <= 1024:
+        raise ValueError(f"torch threads={threads} is outside [1, 1024]")
+    if torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
+    return threads
+
+
+def get_classifier(path: str | Path | None = None) -> Classifier:
+    """The process-wide shared ``Classifier`` for a checkpoint file (``None`` → ``DEFAULT_CHECKPOINT``).
+
+    Cached per resolved path, size and modification time, so a rewritten file is reloaded.
+    """
+    path = Path(path) if path is not None else DEFAULT_CHECKPOINT
+    if not path.is_file():
+        raise CheckpointError(f"termination checkpoint {path} does not exist; {TRAIN_HINT}")
+    stat = path.stat()
+    return _cached_classifier(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_classifier(path: str, size: int, mtime_ns: int) -> Classifier:
+    configure_torch_threads()
+    return load_checkpoint(path)
+
+
+def clear_classifier_cache() -> None:
+    """Forget every shared classifier (tests, or to free memory)."""
+    _cached_classifier.cache_clear()
+

@@ -1,0 +1,156 @@
+"""The five component contracts that plugins implement, and the plain data passed between them.
+
+A component is a class with a unique ``name``, a ``Config`` dataclass that validates its options
+(ranges are checked in ``__post_init__``), and the methods of its protocol. The registry picks
+components by name; the runner builds them from their config section.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+from explorekit.grid import OccupancyGrid, Pose2D
+
+if TYPE_CHECKING:
+    from explorekit.frontiers import Frontier
+    from explorekit.maps import GroundTruthMap
+    from explorekit.saliency import SaliencyMap
+    from explorekit.sensing import LidarConfig
+
+TerminationMode = Literal["stop", "record"]
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A strategy's choice: the frontier, the target cell and why it won.
+
+    ``terms`` holds the weighted parts of the utility (``alpha_ig``, ``dist``, ``beta_s``) and the
+    raw values (``ig``, ``dist_m``, ``s``), so every decision can be explained and logged.
+    ``path`` and ``frontier_cells`` are filled in by the runner: the (row, col) cells from the robot
+    to ``cell``, and the cells of the chosen frontier (so a simulator can stop once it is seen).
+    """
+
+    frontier_id: int
+    cell: tuple[int, int]
+    utility: float
+    terms: dict[str, float] = field(default_factory=dict)
+    path: np.ndarray | None = None
+    frontier_cells: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class DecisionContext:
+    """Everything a strategy may look at when it picks a frontier.
+
+    ``ground_truth`` is there for oracle strategies such as IG*; a strategy meant for a real robot
+    must not read it. ``distances_m`` is the path distance from the robot to every cell (inf where
+    unreachable) and ``frontiers`` holds only the reachable, non-blacklisted ones.
+    """
+
+    known: OccupancyGrid
+    ground_truth: OccupancyGrid
+    pose: Pose2D
+    robot_cell: tuple[int, int]
+    frontiers: list["Frontier"]
+    distances_m: np.ndarray
+    saliency: "SaliencyMap | None"
+    lidar: "LidarConfig"
+    beta: float
+    time_s: float
+    decision: int
+    rng: np.random.Generator
+
+
+@dataclass(frozen=True)
+class DecisionState:
+    """What termination criteria see at each decision."""
+
+    known: OccupancyGrid
+    pose: Pose2D
+    frontiers: list["Frontier"]
+    time_s: float
+    distance_m: float
+    coverage: float
+    decision: int
+    saliency: "SaliencyMap | None" = None
+
+
+@dataclass(frozen=True)
+class Observation:
+    """The simulator's output: the robot's map, its pose and the clock."""
+
+    known: OccupancyGrid
+    pose: Pose2D
+    time_s: float
+    distance_m: float
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Gymnasium-style step output.
+
+    ``terminated``: the simulated world ended the episode (the embedded simulator never does).
+    ``truncated``: the simulator hit its own limit (``max_time_s``).
+    ``info`` holds at least ``reached`` (the goal cell was reached), ``goal_seen`` (the frontier
+    no longer borders unknown space) and ``blocked`` (a wall appeared on the path), all bools.
+    """
+
+    observation: Observation
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+
+
+@runtime_checkable
+class Strategy(Protocol):
+    """Picks the next frontier. Built as ``cls(config, beta=β)``."""
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+
+    def select_goal(self, ctx: DecisionContext) -> Goal | None: ...
+
+
+@runtime_checkable
+class SaliencyProvider(Protocol):
+    """Maps the known grid to a saliency map (or ``None`` for S = 0). Built as ``cls(config, seed=…)``."""
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+
+    def compute(self, known: OccupancyGrid) -> "SaliencyMap | None": ...
+
+
+@runtime_checkable
+class TerminationCriterion(Protocol):
+    """Says whether exploration may end. Built as ``cls(config)``; ``config.mode`` is stop or record."""
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+
+    def check(self, state: DecisionState) -> bool: ...
+
+
+@runtime_checkable
+class Simulator(Protocol):
+    """Moves the robot and senses. Built as ``cls(config, ground_truth)``."""
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+
+    def reset(self, *, seed: int, start: Pose2D) -> Observation: ...
+
+    def step(self, goal: Goal) -> StepResult: ...
+
+
+@runtime_checkable
+class MapSource(Protocol):
+    """Loads a ground-truth map. Built as ``cls(config)``."""
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+
+    def load(self) -> "GroundTruthMap": ...

@@ -1,0 +1,185 @@
+"""Known grid ⇄ classifier image, in the convention of the published termination data set.
+
+A map image is grey uint8: unknown 205, free 254, occupied 0 (what ROS ``map_saver`` writes).
+It is built as the published images were: crop the grid to the bounding box of its known cells
+plus a margin (10 m, clipped to the grid), pad with unknown to a centred square, and resize that
+square to ``size`` × ``size``. The returned ``ImageTransform`` records the crop, pad and scale, so
+a grid cell projects to the pixel that shows it and a pixel back to its cell.
+
+Images made by other tools enter through ``load_map_image``, which checks their mode and brings
+them to the model input by the same pad-and-resize.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Literal, NamedTuple
+
+import cv2
+import numpy as np
+
+from explorekit.grid import CellState, OccupancyGrid
+from explorekit.transform import ImageTransform
+
+UNKNOWN_GREY = 205
+FREE_GREY = 254
+OCCUPIED_GREY = 0
+DEFAULT_SIZE = 500
+DEFAULT_MARGIN_M = 10.0
+
+Interpolation = Literal["nearest", "area"]
+
+
+class MapImageError(ValueError):
+    """An image that cannot be used as a map image: unreadable, of the wrong mode, or not grey."""
+
+
+class RenderedMap(NamedTuple):
+    """A rendered map image and the grid → image transform that produced it."""
+
+    image: np.ndarray
+    transform: ImageTransform
+
+
+def grid_to_grey(data: np.ndarray) -> np.ndarray:
+    """Cell values (−1/0/100) → grey levels (205/254/0); any other value counts as unknown."""
+    grey = np.full(data.shape, UNKNOWN_GREY, dtype=np.uint8)
+    grey[data == CellState.FREE] = FREE_GREY
+    grey[data == CellState.OCCUPIED] = OCCUPIED_GREY
+    return grey
+
+
+def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: float = DEFAULT_MARGIN_M) -> ImageTransform:
+    """The crop → centred square pad → resize transform of ``known`` into a ``size`` × ``size`` image.
+
+    The crop is the bounding box of the known cells grown by ``margin_m`` on every side and clipped
+    to the grid. A grid with no known cell is rendered whole.
+    """
+    _check_size(size)
+    if not (margin_m >= 0 and math.isfinite(margin_m)):
+        raise ValueError(f"render margin_m={margin_m} must be finite and >= 0")
+    rows, cols = np.nonzero(known.data != CellState.UNKNOWN)
+    height, width = known.shape
+    if rows.size == 0:
+        r0, r1, c0, c1 = 0, height, 0, width
+    else:
+        margin = int(round(margin_m / known.resolution_m))
+        r0, r1 = max(0, int(rows.min()) - margin), min(height, int(rows.max()) + 1 + margin)
+        c0, c1 = max(0, int(cols.min()) - margin), min(width, int(cols.max()) + 1 + margin)
+    side = max(r1 - r0, c1 - c0)
+    top = (side - (r1 - r0)) // 2
+    left = (side - (c1 - c0)) // 2
+    return ImageTransform(float(r0 - top), float(c0 - left), size / side, (size, size))
+
+
+def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolation: Interpolation = "nearest") -> np.ndarray:
+    """Draw ``known`` into the image frame of ``transform``; pixels off the grid are unknown.
+
+    ``nearest`` gives each pixel the cell under its centre (``transform.pixel_to_cell``), so the
+    image only holds the three grey levels. ``area`` averages the cells under each pixel when the
+    image is smaller than the crop (``cv2.INTER_AREA``), which keeps thin walls visible; when the
+    image is larger it is the same as ``nearest``.
+    """
+    if interpolation not in ("nearest", "area"):
+        raise ValueError(f"render interpolation={interpolation!r} is not one of 'nearest', 'area'")
+    grey = grid_to_grey(known.data)
+    if interpolation == "area" and transform.scale < 1.0:
+        return _render_area(grey, transform)
+    n_rows, n_cols = transform.size
+    rows = np.floor((np.arange(n_rows) + 0.5) / transform.scale + transform.row_offset).astype(np.int64)
+    cols = np.floor((np.arange(n_cols) + 0.5) / transform.scale + transform.col_offset).astype(np.int64)
+    padded = np.pad(grey, 1, constant_values=UNKNOWN_GREY)
+    rows = np.clip(rows + 1, 0, padded.shape[0] - 1)
+    cols = np.clip(cols + 1, 0, padded.shape[1] - 1)
+    return padded[np.ix_(rows, cols)]
+
+
+def _render_area(grey: np.ndarray, transform: ImageTransform) -> np.ndarray:
+    side = int(round(transform.size[0] / transform.scale))
+    r0, c0 = int(round(transform.row_offset)), int(round(transform.col_offset))
+    square = np.full((side, side), UNKNOWN_GREY, dtype=np.uint8)
+    src_r0, src_c0 = max(r0, 0), max(c0, 0)
+    src_r1, src_c1 = min(r0 + side, grey.shape[0]), min(c0 + side, grey.shape[1])
+    if src_r1 > src_r0 and src_c1 > src_c0:
+        square[src_r0 - r0 : src_r1 - r0, src_c0 - c0 : src_c1 - c0] = grey[src_r0:src_r1, src_c0:src_c1]
+    return cv2.resize(square, (transform.size[1], transform.size[0]), interpolation=cv2.INTER_AREA)
+
+
+def render_grid(
+    known: OccupancyGrid,
+    size: int = DEFAULT_SIZE,
+    margin_m: float = DEFAULT_MARGIN_M,
+    interpolation: Interpolation = "nearest",
+) -> RenderedMap:
+    """The classifier image of ``known`` (``size`` × ``size`` uint8) and its grid → image transform."""
+    transform = fit_transform(known, size, margin_m)
+    return RenderedMap(render_in_frame(known, transform, interpolation), transform)
+
+
+def grid_digest(known: OccupancyGrid) -> str:
+    """A short content hash of a grid, to tell whether two results were computed on the same map."""
+    digest = hashlib.blake2b(digest_size=16)
+    digest.update(np.asarray(known.shape, dtype=np.int64).tobytes())
+    digest.update(np.ascontiguousarray(known.data).tobytes())
+    return digest.hexdigest()
+
+
+def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, max_channel_spread: int = 2) -> np.ndarray:
+    """Read a map image made by another tool and bring it to the ``size`` × ``size`` model input.
+
+    Accepts 8-bit grey, grey+alpha, RGB or RGBA files (PNG, PGM, …) of any size, in the map_saver
+    convention (unknown 205, free 254, occupied 0). Colour images must be grey (channels within
+    ``max_channel_spread`` levels of each other) and alpha fully opaque. A non-square image is
+    padded with unknown to a centred square, then resized as ``render_grid`` does (nearest when
+    enlarging, area when shrinking). Raises ``MapImageError`` naming the file otherwise.
+    """
+    _check_size(size)
+    path = Path(path)
+    if not path.is_file():
+        raise MapImageError(f"map image {path} does not exist or is not a file")
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.size == 0:
+        raise MapImageError(f"map image {path} cannot be read as an image (corrupt or unsupported format)")
+    if raw.dtype != np.uint8:
+        raise MapImageError(f"map image {path} has {raw.dtype} pixels; an 8-bit (uint8) grey or RGB image is required")
+    grey = _to_grey(raw, path, max_channel_spread)
+    height, width = grey.shape
+    side = max(height, width)
+    top, left = (side - height) // 2, (side - width) // 2
+    square = np.full((side, side), UNKNOWN_GREY, dtype=np.uint8)
+    square[top : top + height, left : left + width] = grey
+    if side == size:
+        return square
+    interpolation = cv2.INTER_AREA if side > size else cv2.INTER_NEAREST_EXACT
+    return cv2.resize(square, (size, size), interpolation=interpolation)
+
+
+def _to_grey(raw: np.ndarray, path: Path, max_channel_spread: int) -> np.ndarray:
+    if raw.ndim == 2:
+        return raw
+    channels = raw.shape[2] if raw.ndim == 3 else 0
+    if channels not in (1, 2, 3, 4):
+        raise MapImageError(f"map image {path} has shape {raw.shape}; expected a grey or RGB image")
+    if channels in (2, 4):
+        alpha = raw[..., -1]
+        if np.any(alpha != 255):
+            raise MapImageError(
+                f"map image {path} has {int(np.count_nonzero(alpha != 255))} transparent pixels; "
+                "the map convention has no transparency (use 205 for unknown)"
+            )
+        raw = raw[..., :-1]
+    colour = raw.astype(np.int16)
+    spread = colour.max(axis=2) - colour.min(axis=2)
+    if int(spread.max()) > max_channel_spread:
+        raise MapImageError(
+            f"map image {path} is a colour image ({int(np.count_nonzero(spread > max_channel_spread))} pixels "
+            f"with channels more than {max_channel_spread} levels apart); a grey map is required"
+        )
+    return np.round(colour.mean(axis=2)).astype(np.uint8)
+
+
+def _check_size(size: int) -> None:
+    if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or not 8 <= size <= 4096:
+        raise ValueError(f"render size={size!r} must be an integer in [8, 4096]")

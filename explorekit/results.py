@@ -1,0 +1,162 @@
+"""A run's result and its files on disk: ``result.json``, ``curve.csv`` and ``decisions.jsonl``.
+
+These files are written before any tracking backend is called, so a tracking failure loses nothing;
+``load_result`` reads them back, which is how reports and ``explorekit sync`` see finished runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explorekit.metrics import CoverageCurve
+
+RESULT_FILE = "result.json"
+CURVE_FILE = "curve.csv"
+DECISIONS_FILE = "decisions.jsonl"
+SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True)
+class DecisionRecord:
+    """One decision: when it was taken, what was chosen and the terms of its utility."""
+
+    decision: int
+    time_s: float
+    distance_m: float
+    coverage: float
+    frontiers: int
+    unreachable: int
+    goal_frontier: int | None
+    goal_cell: tuple[int, int] | None
+    utility: float | None
+    terms: dict[str, float] = field(default_factory=dict)
+    reached: bool | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """Everything an episode produced. ``status`` is the reason it ended; ``error`` the traceback if it failed."""
+
+    map_id: str
+    seed: int
+    status: str
+    reason: str
+    curve: CoverageCurve
+    a_x: dict[str, float | None]
+    t_bar: float | None
+    triggers: dict[str, float | None]
+    path_length_m: float
+    sim_time_s: float
+    wall_time_s: float
+    decisions: int
+    unreachable_skipped: int
+    blacklisted: int
+    timings_s: dict[str, float]
+    config: dict[str, Any]
+    trajectory: np.ndarray
+    saliency_values: list[float] = field(default_factory=list)
+    error: str | None = None
+
+    @property
+    def final_coverage(self) -> float:
+        return self.curve.final_coverage
+
+    def summary(self) -> dict[str, Any]:
+        """The JSON-ready part of the result (everything but the curve and the trajectory)."""
+        return {
+            "schema": SCHEMA_VERSION,
+            "map_id": self.map_id,
+            "seed": self.seed,
+            "status": self.status,
+            "reason": self.reason,
+            "final_coverage": self.final_coverage,
+            "a_x": self.a_x,
+            "t_bar": self.t_bar,
+            "triggers": self.triggers,
+            "path_length_m": self.path_length_m,
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "decisions": self.decisions,
+            "unreachable_skipped": self.unreachable_skipped,
+            "blacklisted": self.blacklisted,
+            "timings_s": self.timings_s,
+            "saliency_values": self.saliency_values,
+            "config": self.config,
+            "error": self.error,
+        }
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_curve(curve: CoverageCurve, path: Path) -> None:
+    """``curve.csv``: time_s, distance_m, coverage, one row per scan, written with fixed precision."""
+    lines = ["time_s,distance_m,coverage"]
+    lines += [f"{t:.4f},{d:.4f},{c:.6f}" for t, d, c in zip(curve.time_s, curve.distance_m, curve.coverage)]
+    _atomic_write(path, "\n".join(lines) + "\n")
+
+
+def read_curve(path: Path) -> CoverageCurve:
+    with path.open() as handle:
+        rows = list(csv.DictReader(handle))
+    return CoverageCurve(
+        np.array([float(r["time_s"]) for r in rows]),
+        np.array([float(r["distance_m"]) for r in rows]),
+        np.array([float(r["coverage"]) for r in rows]),
+    )
+
+
+def write_decisions(records: list[DecisionRecord], path: Path) -> None:
+    """``decisions.jsonl``: one JSON object per decision."""
+    text = "".join(json.dumps(asdict(r), default=_json_default, allow_nan=False) + "\n" for r in records)
+    _atomic_write(path, text)
+
+
+def read_decisions(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line]
+
+
+def write_result(result: RunResult, output_dir: Path, decisions: list[DecisionRecord]) -> Path:
+    """Write the curve, the decision log and, last, ``result.json`` (its presence marks a complete run)."""
+    output_dir.mkdir(parents=True, exist_ok=True)
+    write_curve(result.curve, output_dir / CURVE_FILE)
+    write_decisions(decisions, output_dir / DECISIONS_FILE)
+    np.save(output_dir / "trajectory.npy", result.trajectory)
+    summary = result.summary()
+    _atomic_write(output_dir / RESULT_FILE, json.dumps(_finite(summary), default=_json_default, indent=2) + "\n")
+    return output_dir / RESULT_FILE
+
+
+def _finite(value: Any) -> Any:
+    """Replace NaN/inf by None so that result.json stays strict JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+def load_result(output_dir: Path) -> dict[str, Any]:
+    """The parsed ``result.json`` of a run folder; raises FileNotFoundError when the run is incomplete."""
+    return json.loads((Path(output_dir) / RESULT_FILE).read_text())

@@ -1,0 +1,295 @@
+"""``run_episode``: one exploration run, from a validated config to result files on disk.
+
+The loop (DESIGN.md §1): detect frontiers → distance field → saliency → termination → strategy →
+simulator step, recording the coverage curve after every scan. Core code never reads Hydra state;
+``output_dir`` is passed in. Results are written before the ``explorekit_run_end`` observers run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from collections import defaultdict
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig
+
+from explorekit.config import RunSpec, resolve
+from explorekit.frontiers import Frontier, detect_frontiers, snap_to_reachable
+from explorekit.grid import CellState, OccupancyGrid, Pose2D
+from explorekit.map_image import save_final_map
+from explorekit.maps import GroundTruthMap, default_start, reachable_area, traversable_mask, validate_start
+from explorekit.metrics import CurveRecorder
+from explorekit.planning import distance_field, extract_path
+from explorekit.plugins import Registry, default_registry
+from explorekit.protocols import DecisionContext, DecisionState, Goal
+from explorekit.results import DecisionRecord, RunResult, write_result
+
+
+class PluginFailure(RuntimeError):
+    """A plugin broke its contract during a run; the message names the plugin."""
+
+
+@dataclass
+class CoverageTracker:
+    """Covered cells (known free ∩ reachable), updated over the window each scan may have changed."""
+
+    reachable: np.ndarray
+    covered_mask: np.ndarray = field(init=False)
+    covered: int = 0
+
+    def __post_init__(self) -> None:
+        self.covered_mask = np.zeros_like(self.reachable)
+        self.total = int(self.reachable.sum())
+
+    def update(self, known_free_window: np.ndarray, window: tuple[slice, slice]) -> float:
+        now = known_free_window & self.reachable[window]
+        self.covered += int(now.sum()) - int(self.covered_mask[window].sum())
+        self.covered_mask[window] = now
+        return self.covered / self.total if self.total else 0.0
+
+
+@dataclass
+class Blacklist:
+    """Frontier targets to skip: those that failed ``limit`` times, and those whose frontier stayed
+    unseen although the robot reached them (looking again from there cannot help)."""
+
+    limit: int
+    radius_cells: float
+    failures: dict[tuple[int, int], int] = field(default_factory=lambda: defaultdict(int))
+    cells: list[tuple[int, int]] = field(default_factory=list)
+
+    def _key(self, cell: tuple[int, int]) -> tuple[int, int]:
+        size = max(1.0, self.radius_cells)
+        return int(cell[0] // size), int(cell[1] // size)
+
+    def fail(self, cell: tuple[int, int]) -> None:
+        key = self._key(cell)
+        self.failures[key] += 1
+        if self.failures[key] >= self.limit:
+            self.cells.append(cell)
+
+    def ban(self, cell: tuple[int, int]) -> None:
+        self.cells.append(cell)
+
+    def blocks(self, cell: tuple[int, int]) -> bool:
+        return any(math.hypot(cell[0] - r, cell[1] - c) <= self.radius_cells for r, c in self.cells)
+
+
+def _check_goal(goal: Any, frontiers: list[Frontier], strategy: str) -> Goal:
+    if not isinstance(goal, Goal):
+        raise PluginFailure(f"strategy {strategy!r} returned {type(goal).__name__}, expected Goal or None")
+    ids = {f.id: f for f in frontiers}
+    if goal.frontier_id not in ids:
+        raise PluginFailure(f"strategy {strategy!r} chose unknown frontier id {goal.frontier_id} (have {sorted(ids)})")
+    if not math.isfinite(goal.utility) or not all(math.isfinite(v) for v in goal.terms.values()):
+        raise PluginFailure(f"strategy {strategy!r} returned a non-finite utility {goal.utility} or terms {goal.terms}")
+    if tuple(goal.cell) != ids[goal.frontier_id].centroid_cell:
+        raise PluginFailure(f"strategy {strategy!r} chose cell {goal.cell}, not the centroid of frontier {goal.frontier_id}")
+    return goal
+
+
+def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[int, int], radius_m: float) -> np.ndarray:
+    """The traversable cells ``clear``, plus the free cells under the robot's footprint.
+
+    A robot stopped close to a newly seen wall may stand where it could not be sent; the footprint
+    lets the search leave such a spot. Goals are only ever chosen among ``clear`` cells, so the
+    robot never creeps into space narrower than itself.
+    """
+    passable = clear.copy()
+    reach = int(math.ceil(radius_m / known.resolution_m)) + 1
+    r, c = robot_cell
+    window = (slice(max(0, r - reach), r + reach + 1), slice(max(0, c - reach), c + reach + 1))
+    passable[window] |= known.data[window] == CellState.FREE
+    return passable
+
+
+def _start_pose(spec: RunSpec, gt: GroundTruthMap, robot_radius_m: float) -> Pose2D:
+    if spec.start is None:
+        return default_start(gt, robot_radius_m)
+    return Pose2D(*spec.start)
+
+
+def run_episode(
+    cfg: DictConfig | dict[str, Any],
+    output_dir: Path | str,
+    registry: Registry | None = None,
+    observers: tuple[object, ...] = (),
+) -> RunResult:
+    """Run one episode and write ``result.json``, ``curve.csv``, ``decisions.jsonl`` and ``final_map.png``.
+
+    Bad configuration, maps and start poses raise before the run starts. A plugin that fails during
+    the run ends it with status ``failed``; its traceback is saved with the partial result.
+    ``observers`` are pluggy plugins implementing the observer hooks, attached for this run only.
+    """
+    registry = registry or default_registry()
+    output_dir = Path(output_dir)
+    spec = resolve(cfg, registry)
+    gt = spec.map_source.cls(spec.map_source.config).load()
+    sim = spec.simulator.cls(spec.simulator.config, gt)
+    radius = float(sim.robot_radius_m)
+    start = _start_pose(spec, gt, radius)
+    validate_start(gt, start, radius)
+    reachable = reachable_area(gt, start, radius)
+    strategy = spec.strategy.cls(spec.strategy.config, beta=spec.beta)
+    provider = spec.saliency.cls(spec.saliency.config, seed=spec.seed)
+    criteria = [(sel.name, sel.cls(sel.config), getattr(sel.config, "mode", "stop")) for sel in spec.criteria]
+    for plugin in observers:
+        registry.manager.register(plugin)
+    try:
+        return _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir)
+    finally:
+        for plugin in observers:
+            registry.manager.unregister(plugin)
+
+
+def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir) -> RunResult:  # noqa: PLR0913, PLR0915
+    hook = registry.manager.hook
+    wall0 = time.perf_counter()
+    res = gt.grid.resolution_m
+    tracker = CoverageTracker(reachable)
+    recorder = CurveRecorder()
+    trajectory: list[tuple[float, float]] = []
+
+    def on_scan(event: Any) -> None:
+        cov = tracker.update(event.known.data[event.window] == CellState.FREE, event.window)
+        recorder.record(event.time_s, event.distance_m, cov)
+        trajectory.append((event.pose.x, event.pose.y))
+
+    hook.explorekit_run_start(
+        run_info={"map_id": gt.map_id, "seed": spec.seed, "start": [start.x, start.y, start.theta], "config": spec.raw,
+                  "reachable_m2": tracker.total * res * res},
+        output_dir=output_dir,
+    )
+    timings: dict[str, float] = defaultdict(float)
+    triggers: dict[str, float | None] = {name: None for name, _, _ in criteria}
+    records: list[DecisionRecord] = []
+    saliency_values: list[float] = []
+    blacklist = Blacklist(spec.frontiers.blacklist_after, spec.frontiers.blacklist_radius_m / res)
+    min_cells = max(1, int(math.ceil(spec.frontiers.min_size_m / res)))
+    rng = np.random.default_rng(spec.seed)
+    unreachable_total = 0
+    status, reason, error = "running", "", None
+    known_cells, stale = -1, 0
+    obs = sim.reset(seed=spec.seed, start=start, on_scan=on_scan)
+    decision = 0
+    try:
+        while status == "running":
+            t = time.perf_counter()
+            known = obs.known
+            robot_cell = known.world_to_cell(obs.pose.x, obs.pose.y)
+            clear = traversable_mask(known, sim.robot_radius_m)
+            passable = _with_footprint(clear, known, robot_cell, sim.robot_radius_m)
+            timings["inflate"] += time.perf_counter() - t
+            t = time.perf_counter()
+            raw_frontiers = detect_frontiers(known, min_cells)
+            timings["frontiers"] += time.perf_counter() - t
+            t = time.perf_counter()
+            distances = distance_field(passable, robot_cell, res)
+            timings["distance"] += time.perf_counter() - t
+            t = time.perf_counter()
+            finite = np.isfinite(distances) & clear
+            frontiers: list[Frontier] = []
+            unreachable = 0
+            for f in raw_frontiers:
+                cell = snap_to_reachable(f, finite)
+                if cell is None:
+                    unreachable += 1
+                elif not blacklist.blocks(cell):
+                    frontiers.append(Frontier(len(frontiers), f.cells, cell, f.size))
+            unreachable_total += unreachable
+            timings["snap"] += time.perf_counter() - t
+            t = time.perf_counter()
+            try:
+                saliency = provider.compute(known)
+            except Exception as exc:
+                raise PluginFailure(f"saliency provider {spec.saliency.name!r} raised {type(exc).__name__}: {exc}") from exc
+            timings["saliency"] += time.perf_counter() - t
+            coverage_now = recorder.last_coverage
+            state = DecisionState(known, obs.pose, frontiers, obs.time_s, obs.distance_m, coverage_now, decision, saliency)
+            t = time.perf_counter()
+            for name, criterion, mode in criteria:
+                try:
+                    fired = bool(criterion.check(state))
+                except Exception as exc:
+                    raise PluginFailure(f"termination criterion {name!r} raised {type(exc).__name__}: {exc}") from exc
+                if fired and triggers[name] is None:
+                    triggers[name] = obs.time_s
+                if fired and mode == "stop" and status == "running":
+                    status, reason = name, f"{name} triggered at {obs.time_s:.1f} s"
+            timings["termination"] += time.perf_counter() - t
+            if status != "running":
+                break
+            ctx = DecisionContext(known, gt.grid, obs.pose, robot_cell, frontiers, distances, saliency, sim.lidar,
+                                  spec.beta, obs.time_s, decision, rng)
+            t = time.perf_counter()
+            try:
+                chosen = strategy.select_goal(ctx)
+            except Exception as exc:
+                raise PluginFailure(f"strategy {spec.strategy.name!r} raised {type(exc).__name__}: {exc}") from exc
+            timings["strategy"] += time.perf_counter() - t
+            if saliency is not None:
+                saliency_values.extend(saliency.value_at_cell(*f.centroid_cell) for f in frontiers)
+            if chosen is None:
+                status, reason = "frontiers_exhausted", f"strategy {spec.strategy.name!r} chose no frontier"
+                break
+            goal = _check_goal(chosen, frontiers, spec.strategy.name)
+            path = extract_path(distances, goal.cell, res)
+            t = time.perf_counter()
+            chosen_cells = next(f.cells for f in frontiers if f.id == goal.frontier_id)
+            step = sim.step(replace(goal, path=path, frontier_cells=chosen_cells))
+            timings["simulate"] += time.perf_counter() - t
+            obs = step.observation
+            reached = bool(step.info.get("reached"))
+            if reached and not step.info.get("goal_seen", False):
+                blacklist.ban(goal.cell)
+            elif not reached:
+                blacklist.fail(goal.cell)
+            record = DecisionRecord(decision, obs.time_s, obs.distance_m, recorder.last_coverage, len(frontiers),
+                                    unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached)
+            records.append(record)
+            hook.explorekit_decision(record=record)
+            decision += 1
+            now_known = int(np.count_nonzero(obs.known.data != CellState.UNKNOWN))
+            stale = 0 if now_known > known_cells else stale + 1
+            known_cells = max(known_cells, now_known)
+            if step.terminated:
+                status, reason = "terminated", "the simulator ended the episode"
+            elif step.truncated:
+                status, reason = "truncated", "the simulator reached its time limit"
+            elif stale >= spec.runner.no_progress_decisions:
+                status, reason = "truncated", f"no new cell observed in {stale} decisions (unreachable or oscillating goals)"
+    except Exception as exc:  # noqa: BLE001 - any plugin fault must end the run with its result saved
+        status = "failed"
+        reason = str(exc)
+        error = traceback.format_exc()
+    curve = recorder.curve()
+    result = RunResult(
+        map_id=gt.map_id,
+        seed=spec.seed,
+        status=status,
+        reason=reason,
+        curve=curve,
+        a_x=curve.a_table(),
+        t_bar=triggers.get("cnn"),
+        triggers=triggers,
+        path_length_m=float(obs.distance_m),
+        sim_time_s=float(obs.time_s),
+        wall_time_s=time.perf_counter() - wall0,
+        decisions=decision,
+        unreachable_skipped=unreachable_total,
+        blacklisted=len(blacklist.cells),
+        timings_s=dict(timings),
+        config=spec.raw,
+        trajectory=np.array(trajectory, dtype=np.float64).reshape(-1, 2),
+        saliency_values=saliency_values,
+        error=error,
+    )
+    write_result(result, output_dir, records)
+    save_final_map(obs.known, result.trajectory, output_dir / "final_map.png")
+    hook.explorekit_run_end(result=result, output_dir=output_dir)
+    return result

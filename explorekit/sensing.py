@@ -1,0 +1,210 @@
+"""2-D LiDAR ray casting, seeded noise, and the occupancy update from a scan.
+
+Rays are traced through grid cells exactly (Amanatides–Woo voxel traversal) in continuous cell
+coordinates (row, col), where cell (r, c) spans [r, r+1) × [c, c+1) and a world angle θ moves
+by (−sin θ, cos θ) in (row, col). The kernels are compiled with numba: they run once per scan
+and once per frontier per decision, the hottest loops of an episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from explorekit.grid import CellState
+
+FREE = np.int8(CellState.FREE)
+OCCUPIED = np.int8(CellState.OCCUPIED)
+UNKNOWN = np.int8(CellState.UNKNOWN)
+
+
+@dataclass
+class LidarConfig:
+    """A 2-D LiDAR: range, field of view, beam count and its noise."""
+
+    range_m: float = 10.0
+    fov_deg: float = 360.0
+    beams: int = 360
+    noise_sigma_m: float = 0.01
+    dropout: float = 0.0
+
+    def __post_init__(self) -> None:
+        from explorekit.validation import check_range
+
+        check_range("simulator.lidar.range_m", self.range_m, low=0.0, low_open=True)
+        check_range("simulator.lidar.fov_deg", self.fov_deg, low=0.0, high=360.0, low_open=True)
+        check_range("simulator.lidar.beams", self.beams, low=1, integer=True)
+        check_range("simulator.lidar.noise_sigma_m", self.noise_sigma_m, low=0.0)
+        check_range("simulator.lidar.dropout", self.dropout, low=0.0, high=1.0, high_open=True)
+
+    def beam_angles(self, heading: float) -> np.ndarray:
+        """World angles of the beams of a scan taken at ``heading``, centred on it."""
+        fov = math.radians(self.fov_deg)
+        if self.fov_deg >= 360.0:
+            offsets = np.arange(self.beams) * (fov / self.beams) - math.pi
+        else:
+            offsets = np.linspace(-fov / 2, fov / 2, self.beams)
+        return heading + offsets
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _start_ray(r0, c0, angle):  # pragma: no cover - compiled
+    """Traversal state of a ray from (r0, c0): cell, steps, next boundary distances and their spacing."""
+    dr = -math.sin(angle)
+    dc = math.cos(angle)
+    r = int(math.floor(r0))
+    c = int(math.floor(c0))
+    inf = 1e30
+    if dr > 0:
+        t_max_r = (r + 1 - r0) / dr
+    elif dr < 0:
+        t_max_r = (r0 - r) / -dr
+    else:
+        t_max_r = inf
+    if dc > 0:
+        t_max_c = (c + 1 - c0) / dc
+    elif dc < 0:
+        t_max_c = (c0 - c) / -dc
+    else:
+        t_max_c = inf
+    t_delta_r = 1.0 / abs(dr) if dr != 0 else inf
+    t_delta_c = 1.0 / abs(dc) if dc != 0 else inf
+    return r, c, 1 if dr > 0 else -1, 1 if dc > 0 else -1, t_max_r, t_max_c, t_delta_r, t_delta_c
+
+
+@numba.njit(cache=True, nogil=True)
+def _trace(blocking, r0, c0, angle, max_range):  # pragma: no cover - compiled
+    """First blocking cell along one ray: (distance in cells, hit?, row, col of the hit)."""
+    height, width = blocking.shape
+    r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angle)
+    if r < 0 or r >= height or c < 0 or c >= width:
+        return 0.0, False, r, c
+    t = 0.0
+    while True:
+        if blocking[r, c]:
+            return t, True, r, c
+        if t_max_r < t_max_c:
+            t = t_max_r
+            t_max_r += t_delta_r
+            r += step_r
+        else:
+            t = t_max_c
+            t_max_c += t_delta_c
+            c += step_c
+        if t > max_range or r < 0 or r >= height or c < 0 or c >= width:
+            return max_range, False, r, c
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_rays_cells(blocking, r0, c0, angles, max_range):  # pragma: no cover - compiled
+    """``cast_rays`` plus the (row, col) of each ray's hit cell (meaningless where there is no hit)."""
+    n = angles.shape[0]
+    ranges = np.empty(n, dtype=np.float64)
+    hits = np.zeros(n, dtype=np.bool_)
+    cells = np.empty((n, 2), dtype=np.int64)
+    for i in range(n):
+        t, hit, r, c = _trace(blocking, r0, c0, angles[i], max_range)
+        ranges[i] = t
+        hits[i] = hit
+        cells[i, 0] = r
+        cells[i, 1] = c
+    return ranges, hits, cells
+
+
+@numba.njit(cache=True, nogil=True)
+def cast_rays(blocking, r0, c0, angles, max_range):  # pragma: no cover - compiled
+    """Distance in cells to the first blocking cell along each ray; ``max_range`` and False where none."""
+    ranges, hits, _ = cast_rays_cells(blocking, r0, c0, angles, max_range)
+    return ranges, hits
+
+
+@numba.njit(cache=True, nogil=True)
+def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pragma: no cover - compiled
+    """Update ``known`` in place from one scan; returns the number of cells whose state changed.
+
+    Cells a beam fully crosses before its measured range become free. A return marks the wall
+    cell it came from (``hit_cells``) occupied; range noise that ends the beam more than a cell
+    short of that wall moves the mark to where the beam ended. So noise below the cell size
+    blurs the free space but leaves walls in place, as a scan-matching SLAM map does.
+    """
+    height, width = known.shape
+    changed = 0
+    for i in range(angles.shape[0]):
+        if not valid[i]:
+            continue
+        measured = ranges[i]
+        r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angles[i])
+        entry = 0.0
+        while 0 <= r < height and 0 <= c < width:
+            exit_t = min(t_max_r, t_max_c)
+            at_wall = hits[i] and r == hit_cells[i, 0] and c == hit_cells[i, 1]
+            if at_wall or (hits[i] and exit_t > measured and measured < entry - 1.0):
+                if known[r, c] != OCCUPIED:
+                    known[r, c] = OCCUPIED
+                    changed += 1
+                break
+            if exit_t <= measured or known[r, c] == UNKNOWN:
+                if known[r, c] != FREE:
+                    known[r, c] = FREE
+                    changed += 1
+            if exit_t > measured and not hits[i]:
+                break
+            entry = exit_t
+            if t_max_r < t_max_c:
+                t_max_r += t_delta_r
+                r += step_r
+            else:
+                t_max_c += t_delta_c
+                c += step_c
+    return changed
+
+
+@numba.njit(cache=True, nogil=True)
+def count_visible_unknown(blocking, unknown, r0, c0, angles, max_range, stamp, stamp_id):  # pragma: no cover
+    """How many distinct ``unknown`` cells a scan from (r0, c0) would see, walls in ``blocking`` stopping it.
+
+    ``stamp`` is scratch of the grid's shape; cells equal to ``stamp_id`` were counted already.
+    A blocking cell that is unknown counts too: the scan would reveal it as a wall.
+    """
+    height, width = blocking.shape
+    count = 0
+    for i in range(angles.shape[0]):
+        r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angles[i])
+        t = 0.0
+        while 0 <= r < height and 0 <= c < width and t <= max_range:
+            if unknown[r, c] and stamp[r, c] != stamp_id:
+                stamp[r, c] = stamp_id
+                count += 1
+            if blocking[r, c]:
+                break
+            if t_max_r < t_max_c:
+                t = t_max_r
+                t_max_r += t_delta_r
+                r += step_r
+            else:
+                t = t_max_c
+                t_max_c += t_delta_c
+                c += step_c
+    return count
+
+
+def simulate_scan(
+    occupied: np.ndarray,
+    position_rc: tuple[float, float],
+    angles: np.ndarray,
+    lidar: LidarConfig,
+    resolution_m: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One noisy scan on the ground truth: measured ranges (cells), return flags, valid (not dropped) flags
+    and the wall cell of each return."""
+    max_range = lidar.range_m / resolution_m
+    ranges, hits, cells = cast_rays_cells(occupied, position_rc[0], position_rc[1], angles, max_range)
+    if lidar.noise_sigma_m > 0:
+        noise = rng.normal(0.0, lidar.noise_sigma_m / resolution_m, size=ranges.shape)
+        ranges = np.where(hits, np.clip(ranges + noise, 0.0, max_range), ranges)
+    valid = rng.random(ranges.shape) >= lidar.dropout if lidar.dropout > 0 else np.ones(ranges.shape, dtype=bool)
+    return ranges, hits, valid, cells

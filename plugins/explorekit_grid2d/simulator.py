@@ -1,0 +1,167 @@
+"""``grid2d``: the embedded simulator, so that an experiment needs no ROS and no Stage.
+
+The robot follows the planned path at a constant speed and turns at a constant rate; every
+``scan_every_m`` of travel it takes a noisy 360° LiDAR scan of the ground truth and folds it into
+its known grid. Simulated time is travel time plus turning time, so it is proportional to distance
+as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
+from explorekit.maps import GroundTruthMap
+from explorekit.protocols import Goal, Observation, StepResult
+from explorekit.sensing import LidarConfig, integrate_scan, simulate_scan
+from explorekit.validation import check_range
+
+
+@dataclass(frozen=True)
+class ScanEvent:
+    """One integrated scan: the clock, the pose and the grid window whose cells may have changed."""
+
+    time_s: float
+    distance_m: float
+    pose: Pose2D
+    known: OccupancyGrid
+    window: tuple[slice, slice]
+
+
+@dataclass
+class Grid2DConfig:
+    """Robot and sensor parameters of the embedded simulator."""
+
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    robot_radius_m: float = 0.2
+    speed_mps: float = 0.5
+    turn_rate_dps: float = 90.0
+    scan_every_m: float = 0.25
+    max_time_s: float = 100000.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.lidar, dict):
+            self.lidar = LidarConfig(**self.lidar)
+        check_range("simulator.robot_radius_m", self.robot_radius_m, low=0.0)
+        check_range("simulator.speed_mps", self.speed_mps, low=0.0, low_open=True)
+        check_range("simulator.turn_rate_dps", self.turn_rate_dps, low=0.0, low_open=True)
+        check_range("simulator.scan_every_m", self.scan_every_m, low=0.0, low_open=True)
+        check_range("simulator.max_time_s", self.max_time_s, low=0.0, low_open=True)
+
+
+_RING = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
+
+
+def _angle_diff(a: float, b: float) -> float:
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
+
+
+class Grid2DSimulator:
+    """A point robot with a 2-D LiDAR on a ground-truth occupancy grid (Gymnasium-style reset/step).
+
+    ``step`` ends early, with ``goal_seen`` True, once none of ``goal.frontier_cells`` borders
+    unknown space any more: the frontier has been seen, so driving on would waste time.
+    It ends with ``blocked`` True when a scan reveals a wall on the rest of the path.
+    """
+
+    name: ClassVar[str] = "grid2d"
+    Config: ClassVar[type] = Grid2DConfig
+
+    def __init__(self, config: Grid2DConfig, ground_truth: GroundTruthMap) -> None:
+        self.config = config
+        self.ground_truth = ground_truth
+        self.lidar = config.lidar
+        self.robot_radius_m = config.robot_radius_m
+        self._occupied = np.ascontiguousarray(ground_truth.grid.occupied)
+        self._known = unknown_like(ground_truth.grid)
+        self._pose = Pose2D(0.0, 0.0, 0.0)
+        self._time = 0.0
+        self._distance = 0.0
+        self._rng = np.random.default_rng(0)
+        self._on_scan: Callable[[ScanEvent], None] | None = None
+
+    @property
+    def observation(self) -> Observation:
+        return Observation(self._known, self._pose, self._time, self._distance)
+
+    def reset(self, *, seed: int, start: Pose2D, on_scan: Callable[[ScanEvent], None] | None = None) -> Observation:
+        """Start a new episode at ``start`` with an unknown map and take the first scan."""
+        self._rng = np.random.default_rng(seed)
+        self._known = unknown_like(self.ground_truth.grid)
+        self._pose = start
+        self._time = 0.0
+        self._distance = 0.0
+        self._on_scan = on_scan
+        self._scan()
+        return self.observation
+
+    def _scan(self) -> None:
+        grid = self._known
+        row, col = grid.world_to_continuous(self._pose.x, self._pose.y)
+        angles = self.lidar.beam_angles(self._pose.theta)
+        ranges, hits, valid, cells = simulate_scan(self._occupied, (row, col), angles, self.lidar, grid.resolution_m, self._rng)
+        integrate_scan(grid.data, row, col, angles, ranges, hits, valid, cells)
+        reach = int(math.ceil(self.lidar.range_m / grid.resolution_m)) + 1
+        window = (
+            slice(max(0, int(row) - reach), min(grid.shape[0], int(row) + reach + 1)),
+            slice(max(0, int(col) - reach), min(grid.shape[1], int(col) + reach + 1)),
+        )
+        if self._on_scan is not None:
+            self._on_scan(ScanEvent(self._time, self._distance, self._pose, grid, window))
+
+    def _frontier_seen(self, cells: np.ndarray | None) -> bool:
+        if cells is None or len(cells) == 0:
+            return False
+        data = self._known.data
+        rows = np.clip(cells[:, 0:1] + _RING[:, 0], 0, data.shape[0] - 1)
+        cols = np.clip(cells[:, 1:2] + _RING[:, 1], 0, data.shape[1] - 1)
+        return not bool(np.any(data[rows, cols] == CellState.UNKNOWN))
+
+    def _blocked(self, cells: np.ndarray) -> bool:
+        return bool(np.any(self._known.data[cells[:, 0], cells[:, 1]] == CellState.OCCUPIED))
+
+    def step(self, goal: Goal) -> StepResult:
+        """Drive along ``goal.path`` (cells from the robot to the goal), scanning on the way."""
+        if goal.path is None or len(goal.path) == 0:
+            raise ValueError("grid2d.step needs a goal with a non-empty path")
+        grid = self._known
+        points = np.array([grid.cell_to_world(r, c) for r, c in goal.path], dtype=np.float64)
+        points[0] = (self._pose.x, self._pose.y)
+        speed = self.config.speed_mps
+        turn_rate = math.radians(self.config.turn_rate_dps)
+        lookahead = max(1, int(round(0.5 / grid.resolution_m)))
+        since_scan = 0.0
+        info: dict[str, Any] = {"reached": False, "blocked": False, "goal_seen": False}
+        truncated = False
+        for i in range(1, len(points)):
+            seg = points[i] - points[i - 1]
+            length = float(math.hypot(seg[0], seg[1]))
+            if length == 0.0:
+                continue
+            ahead = points[min(len(points) - 1, i - 1 + lookahead)] - points[i - 1]
+            heading = math.atan2(ahead[1], ahead[0])
+            self._time += _angle_diff(heading, self._pose.theta) / turn_rate + length / speed
+            self._distance += length
+            self._pose = Pose2D(float(points[i][0]), float(points[i][1]), heading)
+            since_scan += length
+            if since_scan + 1e-9 >= self.config.scan_every_m or i == len(points) - 1:
+                since_scan = 0.0
+                self._scan()
+                if self._frontier_seen(goal.frontier_cells):
+                    info["goal_seen"] = True
+                    break
+                if self._blocked(goal.path[i:]):
+                    info["blocked"] = True
+                    break
+            if self._time >= self.config.max_time_s:
+                truncated = True
+                break
+        else:
+            info["reached"] = True
+            info["goal_seen"] = self._frontier_seen(goal.frontier_cells)
+        return StepResult(self.observation, False, truncated, info)

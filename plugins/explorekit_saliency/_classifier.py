@@ -1,0 +1,105 @@
+"""What the classifier-based providers share: option checks, scheduling and the paper's reuse rule.
+
+Paper rule (§III-C): the heatmap is that of the ``not-explored`` class; once the classifier says
+explored (P(explored) ≥ threshold) the last not-explored saliency map is reused. The returned map
+still carries the *current* P(explored) and grid digest, so the ``cnn`` termination criterion can
+take the verdict from it instead of running the network again.
+
+torch is imported only when a provider is built, so importing the plugin stays cheap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from explorekit.grid import OccupancyGrid
+from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest, render_grid
+from explorekit.saliency import SaliencyMap, make_saliency_map
+from explorekit.validation import check_range
+
+if TYPE_CHECKING:
+    from explorekit.cam import CamResult, ClassifierSaliencyMap
+    from explorekit.model import Classifier
+
+
+@dataclass
+class ClassifierConfig:
+    """Options common to providers that run the termination classifier.
+
+    ``checkpoint``: the checkpoint file (``None`` → ``explorekit.model.DEFAULT_CHECKPOINT``).
+    ``theta``: the saliency-area threshold θ. ``threshold``: P(explored) at or above which the map
+    counts as explored and the last not-explored saliency is reused. ``every_k``: recompute on
+    every k-th call only, returning the previous map in between. ``image_size``: the rendered
+    image side (``None`` → the checkpoint's input size).
+    """
+
+    checkpoint: str | None = None
+    theta: float = 0.1
+    threshold: float = 0.5
+    every_k: int = 1
+    image_size: int | None = None
+
+    def __post_init__(self) -> None:
+        check_range("saliency.theta", self.theta, low=0.0, high=1.0)
+        check_range("saliency.threshold", self.threshold, low=0.0, high=1.0)
+        check_range("saliency.every_k", self.every_k, low=1, integer=True)
+        if self.image_size is not None:
+            check_range("saliency.image_size", self.image_size, low=32, high=4096, integer=True)
+
+
+class ClassifierSaliencyBase:
+    """Renders the known grid, runs ``_cam`` every k-th call and applies the paper's reuse rule."""
+
+    def __init__(self, config: ClassifierConfig, *, seed: int = 0, use_classifier: bool = True) -> None:
+        from explorekit.model import get_classifier
+
+        self.config = config
+        self.seed = seed
+        self.classifier: "Classifier | None" = get_classifier(config.checkpoint) if use_classifier else None
+        trained_size = self.classifier.input_size if self.classifier else None
+        self.image_size: int = config.image_size or trained_size or DEFAULT_SIZE
+        if trained_size is not None and self.image_size != trained_size:
+            warnings.warn(
+                f"saliency.image_size={self.image_size} differs from the checkpoint's input size "
+                f"{trained_size}; the classifier was not trained at this size",
+                stacklevel=2,
+            )
+        self._calls = 0
+        self._last: SaliencyMap | None = None
+        self._last_not_explored: "ClassifierSaliencyMap | None" = None
+
+    def _cam(self, rendered: RenderedMap) -> "CamResult":
+        raise NotImplementedError
+
+    def render(self, known: OccupancyGrid) -> RenderedMap:
+        """The classifier image of ``known``, drawn as the checkpoint's training images were."""
+        assert self.classifier is not None
+        options = self.classifier.metadata.render
+        return render_grid(known, self.image_size, float(options["margin_m"]), options["interpolation"])
+
+    def compute(self, known: OccupancyGrid) -> SaliencyMap | None:
+        """The saliency of ``known``, recomputed on every k-th call (the previous map in between)."""
+        call, self._calls = self._calls, self._calls + 1
+        if self._last is None or call % self.config.every_k == 0:
+            self._last = self._fresh(known)
+        return self._last
+
+    def _fresh(self, known: OccupancyGrid) -> SaliencyMap:
+        """The not-explored saliency of ``known``, or the last one once the classifier says explored."""
+        from explorekit.cam import ClassifierSaliencyMap
+
+        assert self.classifier is not None
+        rendered = self.render(known)
+        result = self._cam(rendered)
+        digest = grid_digest(known)
+        explored = result.p_explored >= self.config.threshold
+        if explored and self._last_not_explored is not None:
+            return dataclasses.replace(self._last_not_explored, p_explored=result.p_explored, grid_digest=digest, reused=True)
+        fresh = make_saliency_map(result.heat, rendered.transform, self.config.theta, result.p_explored)
+        out = ClassifierSaliencyMap.tag(fresh, weights_sha256=self.classifier.weights_sha256, grid_digest=digest)
+        if not explored:
+            self._last_not_explored = out
+        return out

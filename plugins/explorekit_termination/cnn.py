@@ -1,0 +1,87 @@
+"""The ``cnn`` termination criterion: the learned classifier says when the map is explored (paper §III-B).
+
+``check`` is True when P(explored) ≥ ``threshold``. In ``record`` mode (the paper) the runner only
+records T̄, the first time this happens, and explores on until no frontier is left; in ``stop``
+mode it ends the run there. The criterion never runs the network twice on one map: when the
+decision's saliency map carries P(explored) for the same grid from the same weights (a
+``ClassifierSaliencyMap`` from the ``gradcam``/``gradcam_pp``/``random`` providers), that value is
+used; otherwise the shared cached classifier of the checkpoint runs forward once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+from explorekit.protocols import DecisionState
+from explorekit.render import grid_digest, render_grid
+from explorekit.validation import check_choice, check_range
+
+if TYPE_CHECKING:
+    from explorekit.model import Classifier
+
+MODES = ("record", "stop")
+
+
+class CnnTermination:
+    """Explored when the termination classifier's P(explored) reaches ``threshold``."""
+
+    name: ClassVar[str] = "cnn"
+
+    @dataclass
+    class Config:
+        """``checkpoint``: the classifier file (``None`` → ``explorekit.model.DEFAULT_CHECKPOINT``).
+        ``threshold``: P(explored) at or above which the map is explored. ``mode``: ``record`` or
+        ``stop``. ``every_k``: run on the first and every k-th call; other calls repeat the last verdict.
+        """
+
+        checkpoint: str | None = None
+        threshold: float = 0.5
+        mode: str = "record"
+        every_k: int = 1
+
+        def __post_init__(self) -> None:
+            check_range("termination.cnn.threshold", self.threshold, low=0.0, high=1.0)
+            check_choice("termination.cnn.mode", self.mode, MODES)
+            check_range("termination.cnn.every_k", self.every_k, low=1, integer=True)
+
+    def __init__(self, config: "CnnTermination.Config") -> None:
+        from explorekit.model import get_classifier
+
+        self.config = config
+        self.classifier: "Classifier" = get_classifier(config.checkpoint)
+        self.last_probability: float | None = None
+        self.last_source: str | None = None
+        self.first_explored_time_s: float | None = None
+        self.first_explored_decision: int | None = None
+        self._calls = 0
+        self._verdict = False
+
+    def check(self, state: DecisionState) -> bool:
+        """True when the map of ``state`` is explored; evaluated on every ``every_k``-th call."""
+        call, self._calls = self._calls, self._calls + 1
+        if call % self.config.every_k:
+            return self._verdict
+        self.last_probability, self.last_source = self._probability(state)
+        self._verdict = self.last_probability >= self.config.threshold
+        if self._verdict and self.first_explored_time_s is None:
+            self.first_explored_time_s, self.first_explored_decision = state.time_s, state.decision
+        return self._verdict
+
+    def _probability(self, state: DecisionState) -> tuple[float, str]:
+        """P(explored) and where it came from: ``saliency`` (shared) or ``network`` (own forward)."""
+        from explorekit.cam import ClassifierSaliencyMap
+
+        digest = grid_digest(state.known)
+        saliency = state.saliency
+        if (
+            isinstance(saliency, ClassifierSaliencyMap)
+            and saliency.p_explored is not None
+            and saliency.weights_sha256 == self.classifier.weights_sha256
+            and saliency.grid_digest == digest
+            and saliency.transform.size == (self.classifier.input_size, self.classifier.input_size)
+        ):
+            return saliency.p_explored, "saliency"
+        options = self.classifier.metadata.render
+        image = render_grid(state.known, self.classifier.input_size, float(options["margin_m"]), options["interpolation"]).image
+        return self.classifier.p_explored(image), "network"

@@ -1,0 +1,91 @@
+"""Shared helpers for the classifier/saliency tests: a bundled map as a grid, and test checkpoints.
+
+The checkpoints are freshly initialised EfficientNet-B1s (never trained, never downloaded); their
+outputs exercise the code paths and are not results. A head bias forces the verdict when a test
+needs P(explored) high or low.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from explorekit.grid import CellState, OccupancyGrid
+from explorekit.render import render_grid
+
+REPO = Path(__file__).resolve().parents[1]
+KTH_MAP = REPO / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
+KTH_RESOLUTION_M = 0.1
+
+
+def kth_grid() -> OccupancyGrid:
+    """The fully known KTH floor plan 50052750 (254 → free, 0 → occupied, anything else unknown)."""
+    image = cv2.imread(str(KTH_MAP), cv2.IMREAD_GRAYSCALE)
+    assert image is not None, f"bundled map {KTH_MAP} is missing"
+    data = np.full(image.shape, CellState.UNKNOWN, dtype=np.int8)
+    data[image == 254] = CellState.FREE
+    data[image == 0] = CellState.OCCUPIED
+    return OccupancyGrid(data, KTH_RESOLUTION_M)
+
+
+def partially_known(grid: OccupancyGrid, radius_m: float = 12.0, centre: tuple[int, int] | None = None) -> OccupancyGrid:
+    """``grid`` seen only within ``radius_m`` of a free cell (default: the free cell nearest the middle)."""
+    if centre is None:
+        free = np.argwhere(grid.free)
+        middle = np.array(grid.shape) / 2
+        centre = tuple(free[np.argmin(((free - middle) ** 2).sum(axis=1))])
+    rows, cols = np.indices(grid.shape)
+    inside = (rows - centre[0]) ** 2 + (cols - centre[1]) ** 2 <= (radius_m / grid.resolution_m) ** 2
+    return grid.with_data(np.where(inside, grid.data, np.int8(CellState.UNKNOWN)).astype(np.int8))
+
+
+def _calibrate_batch_norm(model, input_size: int) -> None:
+    """Set BatchNorm running statistics from a few map images (weights untouched).
+
+    With the initial statistics (mean 0, var 1) an untrained EfficientNet's activations shrink
+    towards denormal floats in eval mode: CAMs become ~1e-9 (below pytorch-grad-cam's ε) and CPU
+    arithmetic slows down 20×. Real statistics keep the untrained net in a realistic regime.
+    """
+    import torch
+
+    from explorekit.model import CheckpointMetadata, Classifier
+
+    grid = kth_grid()
+    images = [render_grid(partially_known(grid, radius_m=r), input_size).image for r in (6.0, 12.0, 25.0, 60.0)]
+    batch = torch.cat([Classifier(model, CheckpointMetadata(input_size=input_size), "").preprocess(i) for i in images])
+    for module in model.modules():
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.momentum = None  # cumulative average over the calibration batches
+    model.train()
+    with torch.no_grad():
+        model(batch)
+    for module in model.modules():
+        if isinstance(module, torch.nn.BatchNorm2d):
+            module.momentum = 0.1
+    model.eval()
+
+
+def make_checkpoint(path: Path, input_size: int = 128, head_bias: tuple[float, float] | None = None, seed: int = 0) -> Path:
+    """Save a freshly initialised B1 (BatchNorm statistics calibrated) checkpoint.
+
+    ``head_bias`` = (not-explored, explored) logit biases, to force the verdict.
+    """
+    import torch
+
+    from explorekit.model import CheckpointMetadata, build_model, save_checkpoint
+
+    torch.manual_seed(seed)
+    model = build_model()
+    _calibrate_batch_norm(model, input_size)
+    if head_bias is not None:
+        with torch.no_grad():
+            model.classifier[-1].bias.copy_(torch.tensor(head_bias))
+    metadata = CheckpointMetadata(
+        input_size=input_size,
+        label_rule_version="test-untrained",
+        training_data={"note": "freshly initialised for tests; not trained"},
+        metrics={},
+    )
+    return save_checkpoint(path, model, metadata)

@@ -1,0 +1,145 @@
+"""Rendering a known grid to the classifier image, the cell ⇄ pixel transform, and loading map images."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from cnn_fixtures import kth_grid, partially_known
+
+from explorekit.grid import CellState, OccupancyGrid
+from explorekit.render import (
+    FREE_GREY,
+    OCCUPIED_GREY,
+    UNKNOWN_GREY,
+    MapImageError,
+    fit_transform,
+    grid_to_grey,
+    load_map_image,
+    render_grid,
+)
+
+
+def _sample_cells(grid: OccupancyGrid, n: int = 300, seed: int = 0) -> np.ndarray:
+    known = np.argwhere(grid.data != CellState.UNKNOWN)
+    return known[np.random.default_rng(seed).choice(len(known), size=min(n, len(known)), replace=False)]
+
+
+@pytest.mark.parametrize("size", [500, 1024])
+def test_enlarging_render_round_trips_every_sampled_cell(size: int) -> None:
+    grid = partially_known(kth_grid(), radius_m=8.0)
+    image, transform = render_grid(grid, size=size)
+    assert image.shape == (size, size) and image.dtype == np.uint8
+    assert transform.scale > 1.0
+    grey = grid_to_grey(grid.data)
+    for row, col in _sample_cells(grid):
+        pr, pc = transform.cell_to_pixel(row, col)
+        assert transform.contains_pixel(pr, pc)
+        assert transform.pixel_to_cell(pr, pc) == (row, col)
+        assert image[pr, pc] == grey[row, col]
+
+
+def test_shrinking_render_round_trips_every_pixel() -> None:
+    grid = kth_grid()
+    image, transform = render_grid(grid, size=200)
+    assert transform.scale < 1.0
+    grey = grid_to_grey(grid.data)
+    for pr in range(0, 200, 7):
+        for pc in range(0, 200, 7):
+            row, col = transform.pixel_to_cell(pr, pc)
+            assert transform.cell_to_pixel(row, col) == (pr, pc)
+            expected = grey[row, col] if grid.in_bounds(row, col) else UNKNOWN_GREY
+            assert image[pr, pc] == expected
+
+
+def test_render_uses_the_published_palette_and_crops_to_known_cells_plus_margin() -> None:
+    data = np.full((400, 300), CellState.UNKNOWN, dtype=np.int8)
+    data[100:150, 50:70] = CellState.FREE
+    data[100, 50:70] = CellState.OCCUPIED
+    grid = OccupancyGrid(data, 0.1)
+    image, transform = render_grid(grid, size=500, margin_m=2.0)
+    assert set(np.unique(image)) == {UNKNOWN_GREY, FREE_GREY, OCCUPIED_GREY}
+    # Bounding box rows 100..149, cols 50..69 plus 20 cells of margin: 90 × 60 cells, padded to 90².
+    assert transform.scale == pytest.approx(500 / 90)
+    assert (transform.row_offset, transform.col_offset) == (80.0, 30.0 - 15.0)
+    # The padded square is centred: the known block sits in the middle columns.
+    cols_with_free = np.nonzero((image == FREE_GREY).any(axis=0))[0]
+    assert abs((cols_with_free.min() + cols_with_free.max()) / 2 - 250) < 3
+
+
+def test_margin_is_clipped_to_the_grid() -> None:
+    grid = kth_grid()
+    transform = fit_transform(grid, 500, margin_m=10.0)
+    height, width = grid.shape
+    side = max(height, width)
+    assert transform.scale == pytest.approx(500 / side)
+    assert transform.col_offset == 0.0 and transform.row_offset == -((side - height) // 2)
+
+
+def test_all_unknown_grid_renders_whole_and_unknown() -> None:
+    grid = OccupancyGrid(np.full((50, 80), CellState.UNKNOWN, dtype=np.int8), 0.05)
+    image, transform = render_grid(grid, size=64)
+    assert np.all(image == UNKNOWN_GREY)
+    assert transform.scale == pytest.approx(64 / 80)
+
+
+def test_area_interpolation_keeps_thin_walls_when_shrinking() -> None:
+    grid = kth_grid()
+    nearest, _ = render_grid(grid, size=128)
+    area, _ = render_grid(grid, size=128, interpolation="area")
+    assert np.count_nonzero(area < 200) > np.count_nonzero(nearest == OCCUPIED_GREY)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"size": 0}, "render size"), ({"margin_m": -1.0}, "margin_m"), ({"interpolation": "cubic"}, "interpolation")],
+)
+def test_bad_render_options_are_named(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        render_grid(kth_grid(), **kwargs)
+
+
+def test_grey_png_of_any_size_is_padded_and_resized(tmp_path) -> None:
+    grey = grid_to_grey(kth_grid().data)
+    path = tmp_path / "map.png"
+    cv2.imwrite(str(path), grey)
+    image = load_map_image(path, size=500)
+    assert image.shape == (500, 500) and image.dtype == np.uint8
+    same_side = load_map_image(path, size=max(grey.shape))
+    top = (max(grey.shape) - grey.shape[0]) // 2
+    np.testing.assert_array_equal(same_side[top : top + grey.shape[0]], grey)
+    assert np.all(same_side[:top] == UNKNOWN_GREY)
+
+
+def test_rgb_and_rgba_png_give_the_grey_image(tmp_path) -> None:
+    grey = grid_to_grey(partially_known(kth_grid()).data)
+    cv2.imwrite(str(tmp_path / "grey.png"), grey)
+    cv2.imwrite(str(tmp_path / "rgb.png"), cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    cv2.imwrite(str(tmp_path / "rgba.png"), cv2.cvtColor(grey, cv2.COLOR_GRAY2BGRA))
+    reference = load_map_image(tmp_path / "grey.png", 256)
+    np.testing.assert_array_equal(load_map_image(tmp_path / "rgb.png", 256), reference)
+    np.testing.assert_array_equal(load_map_image(tmp_path / "rgba.png", 256), reference)
+
+
+def test_bad_images_get_errors_naming_the_file(tmp_path) -> None:
+    sixteen = tmp_path / "deep.png"
+    cv2.imwrite(str(sixteen), np.full((40, 40), 50000, dtype=np.uint16))
+    colour = tmp_path / "colour.png"
+    rgb = np.full((40, 40, 3), 205, dtype=np.uint8)
+    rgb[..., 2] = 30
+    cv2.imwrite(str(colour), rgb)
+    transparent = tmp_path / "alpha.png"
+    cv2.imwrite(str(transparent), np.zeros((40, 40, 4), dtype=np.uint8))
+    garbage = tmp_path / "garbage.png"
+    garbage.write_bytes(b"\x89PNG\r\n\x1a\n this is not a png")
+    cases = {
+        sixteen: "uint16",
+        colour: "colour image",
+        transparent: "transparent",
+        garbage: "cannot be read",
+        tmp_path / "missing.png": "does not exist",
+    }
+    for path, message in cases.items():
+        with pytest.raises(MapImageError, match=message) as error:
+            load_map_image(path, 128)
+        assert str(path) in str(error.value)
