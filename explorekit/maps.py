@@ -21,6 +21,7 @@ from explorekit.grid import CellState, OccupancyGrid, Pose2D
 REQUIRED_KEYS = ("image", "resolution", "origin")
 KNOWN_KEYS = frozenset({"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"})
 MAX_CELLS = 50_000_000
+_SQUARE = np.ones((3, 3), dtype=np.uint8)
 
 
 class MapFormatError(ValueError):
@@ -231,7 +232,8 @@ def reachable_area(gt: GroundTruthMap, start: Pose2D, robot_radius_m: float) -> 
     """Free cells that a robot starting at ``start`` can sense from reachable poses.
 
     The robot's centre moves through the traversable cells connected to the start; the area is that
-    component dilated by the robot radius, restricted to free cells (so cells along walls count).
+    component grown through free space (a geodesic dilation, so it never crosses a wall) by the
+    robot radius plus one cell, which takes in the cells along walls and in corners.
     """
     grid = gt.grid
     traversable = traversable_mask(grid, robot_radius_m).astype(np.uint8)
@@ -239,10 +241,11 @@ def reachable_area(gt: GroundTruthMap, start: Pose2D, robot_radius_m: float) -> 
     if not grid.in_bounds(row, col) or not traversable[row, col]:
         return np.zeros(grid.shape, dtype=bool)
     _, labels = cv2.connectedComponents(traversable, connectivity=8, ltype=cv2.CV_32S)
-    component = (labels == labels[row, col]).astype(np.uint8)
-    radius = max(1, int(math.ceil(robot_radius_m / grid.resolution_m)))
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    return (cv2.dilate(component, kernel) > 0) & grid.free
+    area = (labels == labels[row, col]).astype(np.uint8)
+    free = grid.free.astype(np.uint8)
+    for _ in range(int(math.ceil(robot_radius_m / grid.resolution_m)) + 1):
+        area = cv2.dilate(area, _SQUARE) & free
+    return area.astype(bool)
 
 
 def default_start(gt: GroundTruthMap, robot_radius_m: float) -> Pose2D:

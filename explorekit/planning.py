@@ -73,6 +73,8 @@ def _descend(dist, goal_r, goal_c, neighbours, costs, tolerance):  # pragma: no 
             nr = r + neighbours[k, 0]
             nc = c + neighbours[k, 1]
             if 0 <= nr < height and 0 <= nc < width:
+                if k >= 4 and not (dist[nr, c] < np.inf and dist[r, nc] < np.inf):
+                    continue
                 value = dist[nr, nc] + costs[k]
                 if dist[nr, nc] < dist[r, c] and value <= best:
                     best, best_r, best_c = value, nr, nc

@@ -23,13 +23,19 @@ UNKNOWN = np.int8(CellState.UNKNOWN)
 
 @dataclass
 class LidarConfig:
-    """A 2-D LiDAR: range, field of view, beam count and its noise."""
+    """A 2-D LiDAR: range, field of view, beam count and its noise.
+
+    ``random_phase`` turns the beam pattern by a random fraction of the beam spacing at every scan,
+    as a spinning LiDAR unsynchronised with the robot's motion does; it is what makes two seeds
+    see slightly different cells far away.
+    """
 
     range_m: float = 10.0
     fov_deg: float = 360.0
     beams: int = 360
     noise_sigma_m: float = 0.01
     dropout: float = 0.0
+    random_phase: bool = True
 
     def __post_init__(self) -> None:
         from explorekit.validation import check_range
@@ -40,14 +46,20 @@ class LidarConfig:
         check_range("simulator.lidar.noise_sigma_m", self.noise_sigma_m, low=0.0)
         check_range("simulator.lidar.dropout", self.dropout, low=0.0, high=1.0, high_open=True)
 
-    def beam_angles(self, heading: float) -> np.ndarray:
-        """World angles of the beams of a scan taken at ``heading``, centred on it."""
+    def beam_angles(self, heading: float, rng: np.random.Generator | None = None) -> np.ndarray:
+        """World angles of the beams of a scan taken at ``heading``, centred on it.
+
+        With ``random_phase`` and an ``rng``, the pattern is turned by a random part of one beam spacing.
+        """
         fov = math.radians(self.fov_deg)
         if self.fov_deg >= 360.0:
-            offsets = np.arange(self.beams) * (fov / self.beams) - math.pi
+            spacing = fov / self.beams
+            offsets = np.arange(self.beams) * spacing - math.pi
         else:
+            spacing = fov / max(1, self.beams - 1)
             offsets = np.linspace(-fov / 2, fov / 2, self.beams)
-        return heading + offsets
+        phase = float(rng.random()) * spacing if (self.random_phase and rng is not None) else 0.0
+        return heading + phase + offsets
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

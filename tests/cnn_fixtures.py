@@ -7,6 +7,7 @@ needs P(explored) high or low.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import cv2
@@ -41,6 +42,19 @@ def partially_known(grid: OccupancyGrid, radius_m: float = 12.0, centre: tuple[i
     return grid.with_data(np.where(inside, grid.data, np.int8(CellState.UNKNOWN)).astype(np.int8))
 
 
+@functools.cache
+def _calibrated_state(input_size: int, seed: int) -> dict:
+    """The state dict of a seeded fresh B1 after ``_calibrate_batch_norm``, computed once per process."""
+    import torch
+
+    from explorekit.model import build_model
+
+    torch.manual_seed(seed)
+    model = build_model()
+    _calibrate_batch_norm(model, input_size)
+    return model.state_dict()
+
+
 def _calibrate_batch_norm(model, input_size: int) -> None:
     """Set BatchNorm running statistics from a few map images (weights untouched).
 
@@ -53,7 +67,7 @@ def _calibrate_batch_norm(model, input_size: int) -> None:
     from explorekit.model import CheckpointMetadata, Classifier
 
     grid = kth_grid()
-    images = [render_grid(partially_known(grid, radius_m=r), input_size).image for r in (6.0, 12.0, 25.0, 60.0)]
+    images = [render_grid(partially_known(grid, radius_m=r), input_size).image for r in (8.0, 40.0)]
     batch = torch.cat([Classifier(model, CheckpointMetadata(input_size=input_size), "").preprocess(i) for i in images])
     for module in model.modules():
         if isinstance(module, torch.nn.BatchNorm2d):
@@ -67,20 +81,28 @@ def _calibrate_batch_norm(model, input_size: int) -> None:
     model.eval()
 
 
-def make_checkpoint(path: Path, input_size: int = 128, head_bias: tuple[float, float] | None = None, seed: int = 0) -> Path:
+def make_checkpoint(
+    path: Path,
+    input_size: int = 128,
+    head_bias: tuple[float, float] | None = None,
+    seed: int = 0,
+    head_weight_scale: float = 1.0,
+) -> Path:
     """Save a freshly initialised B1 (BatchNorm statistics calibrated) checkpoint.
 
-    ``head_bias`` = (not-explored, explored) logit biases, to force the verdict.
+    ``head_bias`` = (not-explored, explored) logit biases, to force the verdict. An untrained head
+    gives logits of ±50; ``head_weight_scale`` < 1 shrinks them so that a bias decides, leaving the
+    CAM's shape unchanged (CAMs are normalised per image).
     """
     import torch
 
     from explorekit.model import CheckpointMetadata, build_model, save_checkpoint
 
-    torch.manual_seed(seed)
     model = build_model()
-    _calibrate_batch_norm(model, input_size)
-    if head_bias is not None:
-        with torch.no_grad():
+    model.load_state_dict(_calibrated_state(input_size, seed))
+    with torch.no_grad():
+        model.classifier[-1].weight.mul_(head_weight_scale)
+        if head_bias is not None:
             model.classifier[-1].bias.copy_(torch.tensor(head_bias))
     metadata = CheckpointMetadata(
         input_size=input_size,

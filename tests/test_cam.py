@@ -13,7 +13,7 @@ from explorekit.cam import CamError, fast_gradcam, fast_path_problem, library_ca
 from explorekit.model import load_checkpoint
 from explorekit.render import render_grid
 
-SIZE = 256
+SIZE = 224
 
 
 @pytest.fixture(scope="module")

@@ -25,15 +25,15 @@ from explorekit.render import render_grid
 
 
 def test_round_trip_keeps_weights_metadata_and_predictions(tmp_path) -> None:
-    path = make_checkpoint(tmp_path / "b1.pt", input_size=128)
-    classifier = load_checkpoint(path)
     torch.manual_seed(0)
     original = build_model().eval()
+    metadata = CheckpointMetadata(input_size=128, label_rule_version="test-untrained", metrics={"accuracy": 0.5})
+    classifier = load_checkpoint(save_checkpoint(tmp_path / "b1.pt", original, metadata))
     loaded = classifier.module.state_dict()
     assert all(torch.equal(loaded[name], tensor) for name, tensor in original.state_dict().items())
     assert classifier.metadata.class_names == CLASS_NAMES
     assert classifier.metadata.input_size == 128
-    assert classifier.metadata.label_rule_version == "test-untrained"
+    assert classifier.metadata == metadata
     assert classifier.metadata.normalisation == {"mean": [0.485, 0.456, 0.406], "std": [0.229, 0.224, 0.225]}
     assert classifier.weights_sha256 == weights_sha256(original.state_dict())
     assert not classifier.module.training

@@ -11,3 +11,4 @@ lidar:
   beams: 360
   noise_sigma_m: 0.01
   dropout: 0.0
+  random_phase: true

@@ -103,7 +103,7 @@ class Grid2DSimulator:
     def _scan(self) -> None:
         grid = self._known
         row, col = grid.world_to_continuous(self._pose.x, self._pose.y)
-        angles = self.lidar.beam_angles(self._pose.theta)
+        angles = self.lidar.beam_angles(self._pose.theta, self._rng)
         ranges, hits, valid, cells = simulate_scan(self._occupied, (row, col), angles, self.lidar, grid.resolution_m, self._rng)
         integrate_scan(grid.data, row, col, angles, ranges, hits, valid, cells)
         reach = int(math.ceil(self.lidar.range_m / grid.resolution_m)) + 1

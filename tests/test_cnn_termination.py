@@ -1,0 +1,122 @@
+"""The ``cnn`` termination criterion: threshold, every_k, T̄, and sharing P(explored) with the saliency provider."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+from cnn_fixtures import kth_grid, make_checkpoint, partially_known
+
+from explorekit.grid import Pose2D
+from explorekit.protocols import DecisionState
+from explorekit.saliency import make_saliency_map
+from explorekit_saliency import GradCamSaliency
+from explorekit_termination.cnn import CnnTermination
+
+SIZE = 128
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory) -> dict[str, str]:
+    folder = tmp_path_factory.mktemp("cnn")
+    return {
+        name: str(make_checkpoint(folder / f"{name}.pt", input_size=SIZE, head_bias=bias, head_weight_scale=0.01))
+        for name, bias in {"explored": (-6.0, 6.0), "not_explored": (6.0, -6.0)}.items()
+    }
+
+
+@pytest.fixture(scope="module")
+def known():
+    return partially_known(kth_grid(), radius_m=15.0)
+
+
+def _state(known, decision: int = 0, time_s: float = 0.0, saliency=None) -> DecisionState:
+    return DecisionState(known, Pose2D(0.0, 0.0), [], time_s, 0.0, 0.5, decision, saliency)
+
+
+def _criterion(checkpoint: str, **options) -> CnnTermination:
+    return CnnTermination(CnnTermination.Config(checkpoint=checkpoint, **options))
+
+
+def test_explored_when_p_reaches_the_threshold_and_first_time_is_recorded(checkpoints, known) -> None:
+    explored = _criterion(checkpoints["explored"])
+    assert explored.check(_state(known, decision=0, time_s=12.5))
+    assert explored.last_probability > 0.99 and explored.last_source == "network"
+    assert explored.check(_state(known, decision=1, time_s=20.0))
+    assert (explored.first_explored_time_s, explored.first_explored_decision) == (12.5, 0)
+
+    not_explored = _criterion(checkpoints["not_explored"])
+    assert not not_explored.check(_state(known))
+    assert not_explored.last_probability < 0.01 and not_explored.first_explored_time_s is None
+
+
+def test_threshold_bounds(checkpoints, known) -> None:
+    assert _criterion(checkpoints["not_explored"], threshold=0.0).check(_state(known))
+    assert not _criterion(checkpoints["explored"], threshold=1.0).check(_state(known))
+
+
+def test_every_k_repeats_the_last_verdict_in_between(checkpoints, known) -> None:
+    criterion = _criterion(checkpoints["not_explored"], every_k=2)
+    head = criterion.classifier.module.classifier[-1]
+    try:
+        assert not criterion.check(_state(known, 0))
+        with torch.no_grad():
+            head.bias.copy_(torch.tensor([-6.0, 6.0]))
+        assert not criterion.check(_state(known, 1))  # skipped: last verdict
+        assert criterion.check(_state(known, 2, time_s=3.0))  # evaluated again
+        assert criterion.first_explored_decision == 2
+    finally:
+        with torch.no_grad():
+            head.bias.copy_(torch.tensor([6.0, -6.0]))
+
+
+def test_takes_p_from_the_saliency_map_of_the_same_grid_and_weights(checkpoints, known) -> None:
+    provider = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"]))
+    saliency = provider.compute(known)
+    criterion = _criterion(checkpoints["explored"])
+    assert criterion.check(_state(known, saliency=saliency))
+    assert criterion.last_source == "saliency" and criterion.last_probability == saliency.p_explored
+
+    own = _criterion(checkpoints["explored"])
+    own.check(_state(known))
+    assert own.last_probability == pytest.approx(saliency.p_explored, abs=1e-6)
+
+
+def test_runs_the_network_when_the_saliency_does_not_describe_this_map(checkpoints, known) -> None:
+    saliency = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"])).compute(known)
+    other_grid = partially_known(kth_grid(), radius_m=25.0)
+    untagged = make_saliency_map(saliency.heat, saliency.transform, 0.1, p_explored=0.0)
+    cases = {
+        "another grid": (checkpoints["explored"], other_grid, saliency),
+        "other weights": (checkpoints["not_explored"], known, saliency),
+        "untagged map": (checkpoints["explored"], known, untagged),
+        "no p_explored": (checkpoints["explored"], known, dataclasses.replace(saliency, p_explored=None)),
+    }
+    for case, (checkpoint, grid, sal) in cases.items():
+        criterion = _criterion(checkpoint)
+        criterion.check(_state(grid, saliency=sal))
+        assert criterion.last_source == "network", case
+
+
+def test_shares_the_cached_model_with_the_saliency_provider(checkpoints) -> None:
+    provider = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"]))
+    assert _criterion(checkpoints["explored"]).classifier is provider.classifier
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"threshold": 1.5}, r"termination\.cnn\.threshold=1\.5 is outside"),
+        ({"mode": "pause"}, r"termination\.cnn\.mode='pause' must be one of 'record', 'stop'"),
+        ({"every_k": 0}, r"termination\.cnn\.every_k=0 is outside"),
+    ],
+)
+def test_bad_options_are_named(options, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        CnnTermination.Config(**options)
+
+
+def test_defaults_follow_the_paper() -> None:
+    config = CnnTermination.Config()
+    assert (config.checkpoint, config.threshold, config.mode, config.every_k) == (None, 0.5, "record", 1)

@@ -1,0 +1,80 @@
+import heapq
+import math
+
+import numpy as np
+import pytest
+
+from conftest import grid_from_rows
+from explorekit.maps import traversable_mask
+from explorekit.planning import PlanningError, distance_field, extract_path
+
+
+def reference_dijkstra(passable: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """Plain-Python Dijkstra, 8-connected, no corner cutting: the reference for the compiled one."""
+    h, w = passable.shape
+    dist = np.full((h, w), np.inf)
+    dist[start] = 0.0
+    heap = [(0.0, start)]
+    while heap:
+        d, (r, c) = heapq.heappop(heap)
+        if d > dist[r, c]:
+            continue
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                nr, nc = r + dr, c + dc
+                if (dr, dc) == (0, 0) or not (0 <= nr < h and 0 <= nc < w) or not passable[nr, nc]:
+                    continue
+                if dr and dc and not (passable[r + dr, c] and passable[r, c + dc]):
+                    continue
+                nd = d + (math.sqrt(2) if dr and dc else 1.0)
+                if nd < dist[nr, nc]:
+                    dist[nr, nc] = nd
+                    heapq.heappush(heap, (nd, (nr, nc)))
+    return dist
+
+
+def test_distances_match_reference_dijkstra_on_a_real_map_patch(main_map):
+    passable = traversable_mask(main_map.grid, 0.2)[250:400, 250:450]
+    start = tuple(int(v) for v in np.argwhere(passable)[len(np.argwhere(passable)) // 2])
+    got = distance_field(passable, start, 0.1)
+    expected = reference_dijkstra(passable, start) * 0.1
+    assert np.array_equal(np.isinf(got), np.isinf(expected))
+    assert np.allclose(got[np.isfinite(got)], expected[np.isfinite(expected)])
+
+
+def test_open_grid_distances_are_octile():
+    passable = np.ones((20, 20), dtype=bool)
+    dist = distance_field(passable, (0, 0), 0.1)
+    assert dist[0, 19] == pytest.approx(1.9)
+    assert dist[19, 19] == pytest.approx(19 * math.sqrt(2) * 0.1)
+    assert dist[5, 12] == pytest.approx((5 * math.sqrt(2) + 7) * 0.1)
+
+
+def test_path_follows_free_cells_and_has_the_field_length():
+    grid = grid_from_rows([
+        "..........",
+        "########..",
+        "..........",
+        "..#######.",
+        "..........",
+    ])
+    passable = grid.free
+    dist = distance_field(passable, (0, 0), 1.0)
+    path = extract_path(dist, (4, 0), 1.0)
+    assert tuple(path[0]) == (0, 0) and tuple(path[-1]) == (4, 0)
+    assert passable[path[:, 0], path[:, 1]].all()
+    steps = np.abs(np.diff(path, axis=0))
+    assert steps.max() == 1
+    length = sum(math.sqrt(2) if a and b else 1.0 for a, b in steps)
+    assert length == pytest.approx(dist[4, 0])
+
+
+def test_unreachable_goal_and_start_outside_grid_are_errors():
+    passable = np.ones((5, 5), dtype=bool)
+    passable[:, 2] = False
+    dist = distance_field(passable, (0, 0), 0.1)
+    assert np.isinf(dist[0, 4])
+    with pytest.raises(PlanningError, match="unreachable"):
+        extract_path(dist, (0, 4), 0.1)
+    with pytest.raises(PlanningError, match="outside the grid"):
+        distance_field(passable, (9, 9), 0.1)
