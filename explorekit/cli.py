@@ -29,9 +29,14 @@ class ProgressBar:
     """A tqdm bar of coverage (%) with simulated time, updated after every decision."""
 
     def __init__(self, label: str) -> None:
+        self.label = label
+        self.bar: Any = None
+
+    @hookimpl
+    def explorekit_run_start(self, run_info: dict[str, Any], output_dir: Path) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=100.0, desc=label, unit="%", bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
+        self.bar = tqdm(total=100.0, desc=self.label, unit="%", bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix}")
 
     @hookimpl
     def explorekit_decision(self, record: DecisionRecord) -> None:

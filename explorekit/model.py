@@ -118,6 +118,26 @@ def build_model(num_classes: int = len(CLASS_NAMES)) -> torch.nn.Module:
     return torchvision.models.efficientnet_b1(weights=None, num_classes=num_classes)
 
 
+def calibrate_batch_norm(model: torch.nn.Module, batch: torch.Tensor) -> torch.nn.Module:
+    """Set every BatchNorm's running statistics to those of ``batch`` (weights untouched); eval mode after.
+
+    An untrained EfficientNet keeps its initial statistics (mean 0, var 1) and its activations
+    shrink to ~1e-13 through the blocks: CAMs fall below pytorch-grad-cam's ε and CPU arithmetic
+    slows down. Tests and benchmarks calibrate on a few map images to stay in a realistic regime.
+    """
+    norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    momenta = [m.momentum for m in norms]
+    for norm in norms:
+        norm.reset_running_stats()
+        norm.momentum = None  # cumulative average: one batch sets the statistics exactly
+    model.train()
+    with torch.no_grad():
+        model(batch)
+    for norm, momentum in zip(norms, momenta):
+        norm.momentum = momentum
+    return model.eval()
+
+
 def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
     """A sha256 over the names, dtypes, shapes and bytes of a state dict, in name order."""
     digest = hashlib.sha256()

@@ -156,12 +156,10 @@ class PrepareTracking(Callback):
     """Hydra callback: creates the MLflow experiment in the launching process, before any job starts."""
 
     def _prepare(self, config: DictConfig) -> None:
-        from hydra.core.hydra_config import HydraConfig
-
         tracking = config.get("tracking") or {}
         if tracking.get("backend") != "mlflow":
             return
-        uri = resolve_tracking_uri(tracking.get("uri"), HydraConfig.get().runtime.cwd)
+        uri = resolve_tracking_uri(tracking.get("uri"), config.hydra.runtime.cwd)
         ensure_experiment(uri, tracking.get("experiment", "explorekit"))
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:

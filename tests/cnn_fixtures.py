@@ -43,42 +43,18 @@ def partially_known(grid: OccupancyGrid, radius_m: float = 12.0, centre: tuple[i
 
 
 @functools.cache
-def _calibrated_state(input_size: int, seed: int) -> dict:
-    """The state dict of a seeded fresh B1 after ``_calibrate_batch_norm``, computed once per process."""
+def calibrated_state_dict(input_size: int, seed: int = 0) -> dict:
+    """A seeded fresh B1 with BatchNorm statistics from two rendered map images (once per process)."""
     import torch
 
-    from explorekit.model import build_model
+    from explorekit.model import CheckpointMetadata, Classifier, build_model, calibrate_batch_norm
 
     torch.manual_seed(seed)
     model = build_model()
-    _calibrate_batch_norm(model, input_size)
-    return model.state_dict()
-
-
-def _calibrate_batch_norm(model, input_size: int) -> None:
-    """Set BatchNorm running statistics from a few map images (weights untouched).
-
-    With the initial statistics (mean 0, var 1) an untrained EfficientNet's activations shrink
-    towards denormal floats in eval mode: CAMs become ~1e-9 (below pytorch-grad-cam's ε) and CPU
-    arithmetic slows down 20×. Real statistics keep the untrained net in a realistic regime.
-    """
-    import torch
-
-    from explorekit.model import CheckpointMetadata, Classifier
-
     grid = kth_grid()
     images = [render_grid(partially_known(grid, radius_m=r), input_size).image for r in (8.0, 40.0)]
     batch = torch.cat([Classifier(model, CheckpointMetadata(input_size=input_size), "").preprocess(i) for i in images])
-    for module in model.modules():
-        if isinstance(module, torch.nn.BatchNorm2d):
-            module.momentum = None  # cumulative average over the calibration batches
-    model.train()
-    with torch.no_grad():
-        model(batch)
-    for module in model.modules():
-        if isinstance(module, torch.nn.BatchNorm2d):
-            module.momentum = 0.1
-    model.eval()
+    return calibrate_batch_norm(model, batch).state_dict()
 
 
 def make_checkpoint(
@@ -99,7 +75,7 @@ def make_checkpoint(
     from explorekit.model import CheckpointMetadata, build_model, save_checkpoint
 
     model = build_model()
-    model.load_state_dict(_calibrated_state(input_size, seed))
+    model.load_state_dict(calibrated_state_dict(input_size, seed))
     with torch.no_grad():
         model.classifier[-1].weight.mul_(head_weight_scale)
         if head_bias is not None:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 import torchvision
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
+from cnn_fixtures import calibrated_state_dict, kth_grid, make_checkpoint, partially_known
 
 from explorekit.model import (
     CLASS_NAMES,
@@ -25,8 +25,9 @@ from explorekit.render import render_grid
 
 
 def test_round_trip_keeps_weights_metadata_and_predictions(tmp_path) -> None:
-    torch.manual_seed(0)
-    original = build_model().eval()
+    original = build_model()
+    original.load_state_dict(calibrated_state_dict(128))
+    original.eval()
     metadata = CheckpointMetadata(input_size=128, label_rule_version="test-untrained", metrics={"accuracy": 0.5})
     classifier = load_checkpoint(save_checkpoint(tmp_path / "b1.pt", original, metadata))
     loaded = classifier.module.state_dict()
