@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 if TYPE_CHECKING:
+    from explorekit.protocols import ScanEvent
     from explorekit.results import DecisionRecord, RunResult
 
 hookspec = pluggy.HookspecMarker("explorekit")
@@ -47,6 +48,11 @@ def explorekit_register_map_sources() -> list[type]:
 @hookspec
 def explorekit_run_start(run_info: dict[str, Any], output_dir: Path) -> None:
     """Called once before the first decision of an episode, with the map id, seed and resolved config."""
+
+
+@hookspec
+def explorekit_scan(event: "ScanEvent") -> None:
+    """Called after every integrated scan. ``event.known`` is the live grid: copy it to keep it."""
 
 
 @hookspec

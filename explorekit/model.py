@@ -44,6 +44,7 @@ DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "data" / "termination_b1.
 TRAIN_HINT = "train one with `python -m training.train` (see training/README) or pass checkpoint=<path>"
 THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
 MAX_DEFAULT_THREADS = 8
+_configured_threads: int | None = None
 
 
 class CheckpointError(ValueError):
@@ -248,7 +249,8 @@ def configure_torch_threads(threads: int | None = None) -> int:
 
     ``threads`` wins, then the ``EXPLOREKIT_TORCH_THREADS`` environment variable, then
     ``min(os.cpu_count(), 8)``: beyond 8 threads one small-batch CNN forward gains little, and
-    parallel sweep jobs should set fewer.
+    parallel sweep jobs should set fewer. The first ``get_classifier`` applies the default unless
+    this was called before.
     """
     if threads is None and os.environ.get(THREADS_ENV):
         try:
@@ -259,8 +261,10 @@ def configure_torch_threads(threads: int | None = None) -> int:
         threads = min(os.cpu_count() or 1, MAX_DEFAULT_THREADS)
     if not 1 <= threads <= 1024:
         raise ValueError(f"torch threads={threads} is outside [1, 1024]")
+    global _configured_threads
     if torch.get_num_threads() != threads:
         torch.set_num_threads(threads)
+    _configured_threads = threads
     return threads
 
 
@@ -278,7 +282,8 @@ def get_classifier(path: str | Path | None = None) -> Classifier:
 
 @functools.lru_cache(maxsize=4)
 def _cached_classifier(path: str, size: int, mtime_ns: int) -> Classifier:
-    configure_torch_threads()
+    if _configured_threads is None:
+        configure_torch_threads()
     return load_checkpoint(path)
 
 

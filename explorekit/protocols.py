@@ -8,6 +8,7 @@ components by name; the runner builds them from their config section.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -89,6 +90,17 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class ScanEvent:
+    """One integrated scan: the clock, the pose, the live known grid and the window it may have changed."""
+
+    time_s: float
+    distance_m: float
+    pose: Pose2D
+    known: OccupancyGrid
+    window: tuple[slice, slice]
+
+
+@dataclass(frozen=True)
 class StepResult:
     """Gymnasium-style step output.
 
@@ -136,12 +148,14 @@ class TerminationCriterion(Protocol):
 
 @runtime_checkable
 class Simulator(Protocol):
-    """Moves the robot and senses. Built as ``cls(config, ground_truth)``."""
+    """Moves the robot and senses. Built as ``cls(config, ground_truth)``; exposes ``robot_radius_m`` and ``lidar``."""
 
     name: ClassVar[str]
     Config: ClassVar[type]
 
-    def reset(self, *, seed: int, start: Pose2D) -> Observation: ...
+    def reset(self, *, seed: int, start: Pose2D, on_scan: Callable[[ScanEvent], None] | None = None) -> Observation:
+        """Start an episode; ``on_scan`` is called after every scan, the first one included."""
+        ...
 
     def step(self, goal: Goal) -> StepResult: ...
 

@@ -159,6 +159,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         cov = tracker.update(event.known.data[event.window] == CellState.FREE, event.window)
         recorder.record(event.time_s, event.distance_m, cov)
         trajectory.append((event.pose.x, event.pose.y))
+        hook.explorekit_scan(event=event)
 
     hook.explorekit_run_start(
         run_info={"map_id": gt.map_id, "seed": spec.seed, "start": [start.x, start.y, start.theta], "config": spec.raw,

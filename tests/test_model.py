@@ -45,16 +45,16 @@ def test_round_trip_keeps_weights_metadata_and_predictions(tmp_path) -> None:
 
 
 def test_preprocessing_is_grey_to_three_channels_with_imagenet_normalisation(tmp_path) -> None:
-    classifier = load_checkpoint(make_checkpoint(tmp_path / "b1.pt", input_size=64))
-    image = np.full((64, 64), 254, dtype=np.uint8)
+    classifier = load_checkpoint(make_checkpoint(tmp_path / "b1.pt", input_size=128))
+    image = np.full((128, 128), 254, dtype=np.uint8)
     x = classifier.preprocess(image)
-    assert x.shape == (1, 3, 64, 64) and x.dtype == torch.float32
+    assert x.shape == (1, 3, 128, 128) and x.dtype == torch.float32
     expected = (254 / 255 - torch.tensor([0.485, 0.456, 0.406])) / torch.tensor([0.229, 0.224, 0.225])
     torch.testing.assert_close(x[0, :, 10, 10], expected)
-    with pytest.raises(ValueError, match=r"shape \(64, 64\)"):
-        classifier.preprocess(np.zeros((65, 64), dtype=np.uint8))
+    with pytest.raises(ValueError, match=r"shape \(128, 128\)"):
+        classifier.preprocess(np.zeros((129, 128), dtype=np.uint8))
     with pytest.raises(ValueError, match="uint8"):
-        classifier.preprocess(np.zeros((64, 64), dtype=np.float32))
+        classifier.preprocess(np.zeros((128, 128), dtype=np.float32))
 
 
 def test_missing_checkpoint_says_how_to_train_one(tmp_path) -> None:
@@ -66,7 +66,7 @@ def test_missing_checkpoint_says_how_to_train_one(tmp_path) -> None:
 
 
 def test_truncated_checkpoint(tmp_path) -> None:
-    path = make_checkpoint(tmp_path / "b1.pt", input_size=64)
+    path = make_checkpoint(tmp_path / "b1.pt", input_size=128)
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(CheckpointError, match="truncated or corrupt"):
@@ -74,7 +74,7 @@ def test_truncated_checkpoint(tmp_path) -> None:
 
 
 def test_flipped_weight_bytes_fail_the_hash(tmp_path) -> None:
-    path = make_checkpoint(tmp_path / "b1.pt", input_size=64)
+    path = make_checkpoint(tmp_path / "b1.pt", input_size=128)
     payload = torch.load(path, weights_only=True)
     payload["state_dict"]["classifier.1.weight"][0, 0] += 1.0
     torch.save(payload, path)
@@ -90,23 +90,23 @@ def test_other_architecture_and_other_classes_are_refused(tmp_path) -> None:
         load_checkpoint(bare)
 
     labelled = tmp_path / "resnet.pt"
-    save_checkpoint(labelled, resnet, CheckpointMetadata(architecture="torchvision.resnet18", input_size=64))
+    save_checkpoint(labelled, resnet, CheckpointMetadata(architecture="torchvision.resnet18", input_size=128))
     with pytest.raises(CheckpointError, match="'torchvision.resnet18' model; explorekit needs"):
         load_checkpoint(labelled)
 
     mislabelled = tmp_path / "lying.pt"
-    save_checkpoint(mislabelled, resnet, CheckpointMetadata(input_size=64))
+    save_checkpoint(mislabelled, resnet, CheckpointMetadata(input_size=128))
     with pytest.raises(CheckpointError, match="do not fit that network"):
         load_checkpoint(mislabelled)
 
     swapped = tmp_path / "swapped.pt"
-    save_checkpoint(swapped, build_model(), CheckpointMetadata(input_size=64, class_names=("explored", "not-explored")))
+    save_checkpoint(swapped, build_model(), CheckpointMetadata(input_size=128, class_names=("explored", "not-explored")))
     with pytest.raises(CheckpointError, match="in this order"):
         load_checkpoint(swapped)
 
 
 def test_pickled_objects_beyond_plain_data_are_refused(tmp_path) -> None:
-    path = make_checkpoint(tmp_path / "b1.pt", input_size=64)
+    path = make_checkpoint(tmp_path / "b1.pt", input_size=128)
     payload = torch.load(path, weights_only=True)
     payload["metadata"]["metrics"] = {"accuracy": np.float64(0.9)}
     torch.save(payload, path)
@@ -115,7 +115,7 @@ def test_pickled_objects_beyond_plain_data_are_refused(tmp_path) -> None:
 
 
 def test_a_file_of_another_format_version_is_refused(tmp_path) -> None:
-    path = make_checkpoint(tmp_path / "b1.pt", input_size=64)
+    path = make_checkpoint(tmp_path / "b1.pt", input_size=128)
     payload = torch.load(path, weights_only=True)
     assert payload["format"] == CHECKPOINT_FORMAT
     payload["format_version"] = 99
@@ -125,10 +125,10 @@ def test_a_file_of_another_format_version_is_refused(tmp_path) -> None:
 
 
 def test_shared_loader_returns_one_model_per_file_and_reloads_a_rewritten_file(tmp_path) -> None:
-    path = make_checkpoint(tmp_path / "b1.pt", input_size=64)
+    path = make_checkpoint(tmp_path / "b1.pt", input_size=128)
     first = get_classifier(path)
     assert get_classifier(str(path)) is first
-    make_checkpoint(path, input_size=64, seed=1)
+    make_checkpoint(path, input_size=128, head_bias=(1.0, -1.0))
     second = get_classifier(path)
     assert second is not first and second.weights_sha256 != first.weights_sha256
 

@@ -62,7 +62,8 @@ def test_a_component_without_name_or_config_is_refused():
 def test_hookspecs_are_documented():
     from explorekit import hookspecs
 
-    for name in [*KIND_HOOKS.values(), "explorekit_run_start", "explorekit_decision", "explorekit_run_end"]:
+    for name in [*KIND_HOOKS.values(), "explorekit_run_start", "explorekit_scan", "explorekit_decision",
+                                         "explorekit_run_end"]:
         assert getattr(hookspecs, name).__doc__, name
 
 

@@ -17,20 +17,9 @@ import numpy as np
 
 from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
 from explorekit.maps import GroundTruthMap
-from explorekit.protocols import Goal, Observation, StepResult
+from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
 from explorekit.sensing import LidarConfig, integrate_scan, simulate_scan
 from explorekit.validation import check_range
-
-
-@dataclass(frozen=True)
-class ScanEvent:
-    """One integrated scan: the clock, the pose and the grid window whose cells may have changed."""
-
-    time_s: float
-    distance_m: float
-    pose: Pose2D
-    known: OccupancyGrid
-    window: tuple[slice, slice]
 
 
 @dataclass

@@ -1,0 +1,115 @@
+"""Engine speed: one scan, one frontier detection, one distance field, and a whole NF episode.
+
+The component timings use a mid-exploration map of kth_50052750 (the known grid after an NF run
+reached 50 % coverage), so they measure what a decision really costs.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explorekit.config import compose
+from explorekit.frontiers import detect_frontiers
+from explorekit.grid import OccupancyGrid
+from explorekit.maps import traversable_mask
+from explorekit.planning import distance_field
+from explorekit.runner import run_episode
+from explorekit.sensing import LidarConfig, cast_rays, integrate_scan, simulate_scan
+
+MAP = "kth_50052750"
+
+
+def median_ms(action, repeats: int) -> float:
+    action()
+    samples = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        action()
+        samples.append((time.perf_counter() - t) * 1000)
+    return statistics.median(samples)
+
+
+def half_explored(folder: Path) -> tuple[OccupancyGrid, OccupancyGrid, tuple[int, int]]:
+    """The known grid and robot cell of an NF run stopped when coverage first exceeds 50 %."""
+    from explorekit.hookspecs import hookimpl
+
+    captured: dict[str, Any] = {}
+
+    class Snapshot:
+        @hookimpl
+        def explorekit_decision(self, record):
+            if "known" not in captured and record.coverage >= 0.5:
+                captured["decision"] = record.decision
+
+    cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false"])
+    import explorekit_grid2d.simulator as simulator
+
+    original = simulator.Grid2DSimulator.step
+
+    def step(self, goal):
+        out = original(self, goal)
+        if "decision" in captured and "known" not in captured:
+            captured["known"] = self._known.with_data(self._known.data.copy())
+            captured["truth"] = self.ground_truth.grid
+            captured["cell"] = self._known.world_to_cell(self._pose.x, self._pose.y)
+        return out
+
+    simulator.Grid2DSimulator.step = step
+    try:
+        run_episode(cfg, folder, observers=(Snapshot(),))
+    finally:
+        simulator.Grid2DSimulator.step = original
+    return captured["known"], captured["truth"], captured["cell"]
+
+
+def run() -> dict[str, Any]:
+    import cv2
+
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        return measure()
+    finally:
+        cv2.setNumThreads(threads)
+
+
+def measure() -> dict[str, Any]:
+    """Everything here runs on one thread: numba kernels are serial and OpenCV is held to one thread."""
+    with tempfile.TemporaryDirectory() as tmp:
+        known, truth, cell = half_explored(Path(tmp) / "snapshot")
+        lidar = LidarConfig()
+        rng = np.random.default_rng(0)
+        occupied = np.ascontiguousarray(truth.occupied)
+        position = (cell[0] + 0.5, cell[1] + 0.5)
+        angles = lidar.beam_angles(0.0)
+        scratch = known.data.copy()
+
+        def scan() -> None:
+            ranges, hits, valid, cells = simulate_scan(occupied, position, angles, lidar, 0.1, rng)
+            integrate_scan(scratch, position[0], position[1], angles, ranges, hits, valid, cells)
+
+        passable = traversable_mask(known, 0.2)
+        results: dict[str, Any] = {
+            "raycast_360_ms": median_ms(lambda: cast_rays(occupied, position[0], position[1], angles, 100.0), 500),
+            "scan_and_update_ms": median_ms(scan, 500),
+            "frontier_detection_ms": median_ms(lambda: detect_frontiers(known, 5), 50),
+            "inflation_ms": median_ms(lambda: traversable_mask(known, 0.2), 50),
+            "distance_field_ms": median_ms(lambda: distance_field(passable, cell, 0.1), 30),
+            "snapshot_known_cells": int(np.count_nonzero(known.data != -1)),
+        }
+        episodes = []
+        for seed in (0, 1, 2):
+            cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", f"seed={seed}"])
+            result = run_episode(cfg, Path(tmp) / f"nf{seed}")
+            episodes.append({"seed": seed, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
+                             "speedup": result.sim_time_s / result.wall_time_s, "decisions": result.decisions,
+                             "status": result.status, "timings_s": result.timings_s})
+        results["nf_episodes"] = episodes
+        results["nf_real_time_factor_median"] = statistics.median(e["speedup"] for e in episodes)
+    return results
