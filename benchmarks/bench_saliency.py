@@ -6,9 +6,10 @@ bundled map), interleaved round by round so that background load hits them alike
 when it exists, else a seeded untrained B1 whose BatchNorm statistics are calibrated on map images
 (uncalibrated, its activations underflow towards denormals, which is neither realistic nor fast).
 
+    python -m benchmarks bench_saliency      # the harness: results.json and the README table
     python benchmarks/bench_saliency.py [--repeats 15] [--warmup 2] [--size 500] [--threads N]
 
-Writes ``benchmarks/results_saliency.json`` with the numbers and a description of the machine.
+The second form writes ``benchmarks/results_saliency.json`` with the numbers and the machine.
 """
 
 from __future__ import annotations
@@ -16,50 +17,27 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
-import torch
-import torchvision
+
+if TYPE_CHECKING:
+    from explorekit.grid import OccupancyGrid
+    from explorekit.model import Classifier
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "plugins")]
-
-from explorekit.cam import fast_gradcam, library_cam  # noqa: E402
-from explorekit.grid import CellState, OccupancyGrid  # noqa: E402
-from explorekit.model import (  # noqa: E402
-    DEFAULT_CHECKPOINT,
-    CheckpointMetadata,
-    Classifier,
-    build_model,
-    calibrate_batch_norm,
-    configure_torch_threads,
-    load_checkpoint,
-    weights_sha256,
-)
-from explorekit.render import render_grid  # noqa: E402
-from explorekit.saliency import make_saliency_map  # noqa: E402
-
 MAP = ROOT / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
-def partial_map() -> OccupancyGrid:
+def partial_map() -> "OccupancyGrid":
     """The bundled KTH map 50052750 seen within 15 m of its middle free cell (0.1 m cells)."""
+    from explorekit.grid import CellState, OccupancyGrid
+
     image = cv2.imread(str(MAP), cv2.IMREAD_GRAYSCALE)
     data = np.full(image.shape, CellState.UNKNOWN, dtype=np.int8)
     data[image == 254] = CellState.FREE
@@ -71,7 +49,21 @@ def partial_map() -> OccupancyGrid:
     return OccupancyGrid(data, 0.1)
 
 
-def classifier(size: int) -> tuple[Classifier, str]:
+def classifier(size: int) -> tuple["Classifier", str]:
+    """The trained checkpoint when it exists at this size, else a seeded untrained B1 with calibrated BatchNorm."""
+    import torch
+
+    from explorekit.model import (
+        DEFAULT_CHECKPOINT,
+        CheckpointMetadata,
+        Classifier,
+        build_model,
+        calibrate_batch_norm,
+        load_checkpoint,
+        weights_sha256,
+    )
+    from explorekit.render import render_grid
+
     if DEFAULT_CHECKPOINT.is_file():
         loaded = load_checkpoint(DEFAULT_CHECKPOINT)
         if loaded.input_size == size:
@@ -86,6 +78,66 @@ def classifier(size: int) -> tuple[Classifier, str]:
     return net, "untrained B1, BatchNorm statistics calibrated on map images (timing only)"
 
 
+def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None = None) -> dict[str, Any]:
+    """Time the three CAM methods on one input, interleaved; medians, spread, speed-ups and the machine."""
+    import torch
+    import torchvision
+
+    from benchmarks.machine import describe
+    from explorekit.cam import fast_gradcam, library_cam
+    from explorekit.model import configure_torch_threads
+    from explorekit.render import render_grid
+    from explorekit.saliency import make_saliency_map
+
+    threads = configure_torch_threads(threads)
+    net, weights = classifier(size)
+    known = partial_map()
+    rendered = render_grid(known, size)
+    x = net.preprocess(rendered.image)
+    methods = {
+        "pytorch_grad_cam_gradcam": lambda: library_cam(net, x, "gradcam"),
+        "pytorch_grad_cam_gradcam_pp": lambda: library_cam(net, x, "gradcam_pp"),
+        "fast_path_gradcam": lambda: fast_gradcam(net, x),
+    }
+    times: dict[str, list[float]] = {name: [] for name in methods}
+    for round_ in range(warmup + repeats):
+        for name, method in methods.items():
+            start = time.perf_counter()
+            method()
+            if round_ >= warmup:
+                times[name].append((time.perf_counter() - start) * 1000)
+
+    heat = fast_gradcam(net, x).heat
+    start = time.perf_counter()
+    for _ in range(20):
+        render_grid(known, size)
+        make_saliency_map(heat, rendered.transform, 0.1)
+    post_ms = (time.perf_counter() - start) * 1000 / 20
+
+    diff = float(np.abs(heat - library_cam(net, x, "gradcam").heat).max())
+    median = {name: statistics.median(values) for name, values in times.items()}
+    return {
+        "image_size": size,
+        "repeats": repeats,
+        "warmup": warmup,
+        "weights": weights,
+        "ms_median": median,
+        "ms_min": {name: min(values) for name, values in times.items()},
+        "ms_quartiles": {name: [float(q) for q in np.percentile(values, [25, 75])] for name, values in times.items()},
+        "speedup_fast_vs_gradcam": median["pytorch_grad_cam_gradcam"] / median["fast_path_gradcam"],
+        "speedup_fast_vs_gradcam_pp": median["pytorch_grad_cam_gradcam_pp"] / median["fast_path_gradcam"],
+        "max_abs_diff_fast_vs_gradcam": diff,
+        "render_and_areas_ms": post_ms,
+        "machine": {
+            **describe(),
+            "torch": str(torch.__version__),
+            "torchvision": str(torchvision.__version__),
+            "torch_threads": threads,
+            "load_average_at_end": list(os.getloadavg()),
+        },
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15)
@@ -94,67 +146,20 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--output", type=Path, default=ROOT / "benchmarks" / "results_saliency.json")
     args = parser.parse_args()
-
-    threads = configure_torch_threads(args.threads)
-    net, weights = classifier(args.size)
-    known = partial_map()
-    rendered = render_grid(known, args.size)
-    x = net.preprocess(rendered.image)
-    methods = {
-        "pytorch_grad_cam_gradcam": lambda: library_cam(net, x, "gradcam"),
-        "pytorch_grad_cam_gradcam_pp": lambda: library_cam(net, x, "gradcam_pp"),
-        "fast_path_gradcam": lambda: fast_gradcam(net, x),
-    }
-    times: dict[str, list[float]] = {name: [] for name in methods}
-    for round_ in range(args.warmup + args.repeats):
-        for name, run in methods.items():
-            start = time.perf_counter()
-            run()
-            elapsed = (time.perf_counter() - start) * 1000
-            if round_ >= args.warmup:
-                times[name].append(elapsed)
-
-    heat = fast_gradcam(net, x).heat
-    start = time.perf_counter()
-    for _ in range(20):
-        render_grid(known, args.size)
-        make_saliency_map(heat, rendered.transform, 0.1)
-    post_ms = (time.perf_counter() - start) * 1000 / 20
-
-    diff = float(np.abs(fast_gradcam(net, x).heat - library_cam(net, x, "gradcam").heat).max())
-    median = {name: statistics.median(values) for name, values in times.items()}
-    ratio = median["pytorch_grad_cam_gradcam"] / median["fast_path_gradcam"]
-    result = {
-        "image_size": args.size,
-        "repeats": args.repeats,
-        "warmup": args.warmup,
-        "weights": weights,
-        "ms_median": median,
-        "ms_min": {name: min(values) for name, values in times.items()},
-        "ms_quartiles": {name: [float(q) for q in np.percentile(values, [25, 75])] for name, values in times.items()},
-        "speedup_fast_vs_gradcam": ratio,
-        "speedup_fast_vs_gradcam_pp": median["pytorch_grad_cam_gradcam_pp"] / median["fast_path_gradcam"],
-        "max_abs_diff_fast_vs_gradcam": diff,
-        "render_and_areas_ms": post_ms,
-        "machine": {
-            "cpu": cpu_model(),
-            "cores": os.cpu_count(),
-            "torch_threads": threads,
-            "torch": str(torch.__version__),
-            "torchvision": str(torchvision.__version__),
-            "python": platform.python_version(),
-            "load_average_at_end": list(os.getloadavg()),
-        },
-    }
-    print(f"saliency map {args.size}×{args.size}, {weights}, {threads} torch threads, {cpu_model()}")
+    result = run(args.repeats, args.warmup, args.size, args.threads)
+    machine, median = result["machine"], result["ms_median"]
+    print(f"saliency map {args.size}×{args.size}, {result['weights']}, {machine['torch_threads']} torch threads, {machine['cpu']}")
     print(f"{'method':32s} {'median ms':>10s} {'min ms':>8s}")
-    for name in methods:
+    for name in median:
         print(f"{name:32s} {median[name]:10.1f} {result['ms_min'][name]:8.1f}")
-    print(f"fast path speed-up vs Grad-CAM: {ratio:.2f}×, vs Grad-CAM++: {result['speedup_fast_vs_gradcam_pp']:.2f}×")
-    print(f"max |fast − pytorch-grad-cam| = {diff:.2e}; render + areas: {post_ms:.1f} ms")
+    print(f"fast path speed-up vs Grad-CAM: {result['speedup_fast_vs_gradcam']:.2f}×, "
+          f"vs Grad-CAM++: {result['speedup_fast_vs_gradcam_pp']:.2f}×")
+    print(f"max |fast − pytorch-grad-cam| = {result['max_abs_diff_fast_vs_gradcam']:.2e}; "
+          f"render + areas: {result['render_and_areas_ms']:.1f} ms")
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.output}")
 
 
 if __name__ == "__main__":
+    sys.path[:0] = [str(ROOT), str(ROOT / "plugins")]
     main()

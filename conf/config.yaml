@@ -22,6 +22,8 @@ frontiers:
 runner:
   no_progress_decisions: 40
   progress: true
+  # Save a saliency overlay (heatmap, areas, frontiers coloured by S) every N decisions; 0 = never.
+  overlay_every: 10
 
 # null: Hydra's run/job folder.
 output_dir: null

@@ -73,35 +73,22 @@ def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
-    from explorekit.runner import run_episode
-    from explorekit.tracking import MlflowObserver, git_commit, resolve_tracking_uri
+    from explorekit.jobs import JobContext, run_job
 
     hydra_cfg = HydraConfig.get()
     multirun = hydra_cfg.mode == RunMode.MULTIRUN
-    output_dir = Path(cfg.output_dir or hydra_cfg.runtime.output_dir)
-    observers: list[object] = []
-    tracking = cfg.get("tracking") or {}
-    if tracking.get("backend") == "mlflow":
-        uri = resolve_tracking_uri(tracking.get("uri"), hydra_cfg.runtime.cwd)
-        tags = {"git_commit": git_commit(hydra_cfg.runtime.cwd), "job_num": str(hydra_cfg.job.num if multirun else 0),
-                "sweep_id": hydra_cfg.sweep.dir if multirun else "", "overrides": " ".join(hydra_cfg.overrides.task)}
-        observers.append(MlflowObserver(uri, tracking.get("experiment", "explorekit"), tags))
-    elif tracking.get("backend") not in (None, "none"):
-        raise ConfigError(f"tracking.backend={tracking.get('backend')!r} must be 'mlflow' or 'none'")
+    job = JobContext(
+        output_dir=Path(cfg.output_dir or hydra_cfg.runtime.output_dir),
+        launch_dir=Path(hydra_cfg.runtime.cwd),
+        multirun=multirun,
+        job_num=int(hydra_cfg.job.num) if multirun else 0,
+        sweep_id=str(hydra_cfg.sweep.dir) if multirun else "",
+        overrides=tuple(hydra_cfg.overrides.task),
+    )
+    observers: tuple[object, ...] = ()
     if cfg.runner.progress and not multirun:
-        observers.append(ProgressBar(f"{cfg.map.get('id') or 'map'} {cfg.strategy.name} seed {cfg.seed}"))
-    try:
-        result = run_episode(cfg, output_dir, observers=tuple(observers))
-    except INPUT_ERRORS as exc:
-        print(f"explorekit: error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    print(format_table(result))
-    print(f"results in {output_dir}")
-    if result.status == "failed":
-        print(f"explorekit: the run failed: {result.reason}", file=sys.stderr)
-        if not multirun:
-            raise SystemExit(1)
-    return result.summary()
+        observers = (ProgressBar(f"{cfg.map.get('id') or 'map'} {cfg.strategy.get('name')} seed {cfg.seed}"),)
+    return run_job(cfg, job, observers)
 
 
 def run(argv: list[str]) -> None:

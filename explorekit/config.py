@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from explorekit.plugins import Registry
-from explorekit.validation import ConfigError, check_range
+from explorekit.validation import ConfigError, check_choice, check_range
 
 ALWAYS_ON_CRITERIA: tuple[str, ...] = ("frontiers_exhausted", "time_budget")
 
@@ -45,13 +45,19 @@ class FrontierSettings:
 
 @dataclass
 class RunnerSettings:
-    """Loop guards: an episode is truncated after ``no_progress_decisions`` decisions without new coverage."""
+    """Loop guards and outputs.
+
+    An episode is truncated after ``no_progress_decisions`` decisions without a newly observed cell.
+    ``overlay_every`` > 0 saves a saliency overlay every that many decisions (and at the last one).
+    """
 
     no_progress_decisions: int = 40
     progress: bool = True
+    overlay_every: int = 0
 
     def __post_init__(self) -> None:
         check_range("runner.no_progress_decisions", self.no_progress_decisions, low=1, integer=True)
+        check_range("runner.overlay_every", self.overlay_every, low=0, integer=True)
 
 
 @dataclass
@@ -69,6 +75,7 @@ class ExplorekitSchema:
     frontiers: FrontierSettings = field(default_factory=FrontierSettings)
     runner: RunnerSettings = field(default_factory=RunnerSettings)
     output_dir: Optional[str] = None
+    label: Optional[str] = None
 
 
 ConfigStore.instance().store(name="explorekit_schema", node=ExplorekitSchema)
@@ -143,6 +150,8 @@ def resolve(cfg: DictConfig | dict[str, Any], registry: Registry) -> RunSpec:
     assert isinstance(raw, dict)
     check_range("seed", raw.get("seed", 0), low=0, integer=True)
     check_range("beta", raw.get("beta", 0.0))
+    tracking = raw.get("tracking") or {}
+    check_choice("tracking.backend", tracking.get("backend", "none"), ["mlflow", "none"])
     map_section = dict(raw.get("map") or {})
     map_source = _select(registry, "map_source", {k: v for k, v in map_section.items() if k != "start"}, "map", "source")
     termination = raw.get("termination") or {}

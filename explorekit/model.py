@@ -245,7 +245,10 @@ def _metadata(path: Path, raw: Any) -> CheckpointMetadata:
 
 
 def configure_torch_threads(threads: int | None = None) -> int:
-    """Set torch's intra-op thread count and return it.
+    """Set torch's intra-op thread count (and flush denormals to zero) and return the count.
+
+    Denormal floats make x86 arithmetic up to 10× slower and carry no information for a classifier;
+    flushing them keeps CAM time steady whatever the weights.
 
     ``threads`` wins, then the ``EXPLOREKIT_TORCH_THREADS`` environment variable, then
     ``min(os.cpu_count(), 8)``: beyond 8 threads one small-batch CNN forward gains little, and
@@ -262,6 +265,7 @@ def configure_torch_threads(threads: int | None = None) -> int:
     if not 1 <= threads <= 1024:
         raise ValueError(f"torch threads={threads} is outside [1, 1024]")
     global _configured_threads
+    torch.set_flush_denormal(True)
     if torch.get_num_threads() != threads:
         torch.set_num_threads(threads)
     _configured_threads = threads

@@ -135,15 +135,46 @@ def read_decisions(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines() if line]
 
 
-def write_result(result: RunResult, output_dir: Path, decisions: list[DecisionRecord]) -> Path:
-    """Write the curve, the decision log and, last, ``result.json`` (its presence marks a complete run)."""
+def write_result(
+    result: RunResult, output_dir: Path, decisions: list[DecisionRecord], extra: dict[str, Any] | None = None
+) -> Path:
+    """Write the curve, the decision log and, last, ``result.json`` (its presence marks a finished run).
+
+    ``extra`` adds keys to ``result.json``, such as the job's config key.
+    """
     output_dir.mkdir(parents=True, exist_ok=True)
     write_curve(result.curve, output_dir / CURVE_FILE)
     write_decisions(decisions, output_dir / DECISIONS_FILE)
     np.save(output_dir / "trajectory.npy", result.trajectory)
-    summary = result.summary()
+    summary = {**result.summary(), **(extra or {})}
     _atomic_write(output_dir / RESULT_FILE, json.dumps(_finite(summary), default=_json_default, indent=2) + "\n")
     return output_dir / RESULT_FILE
+
+
+def failed_result(config: dict[str, Any], reason: str, error: str) -> RunResult:
+    """The result of a job that failed before its episode could run (bad input, a crash in setup)."""
+    map_section = config.get("map") or {}
+    empty = CoverageCurve(np.zeros(0), np.zeros(0), np.zeros(0))
+    return RunResult(
+        map_id=str(map_section.get("id") or map_section.get("path") or "unknown"),
+        seed=int(config.get("seed", 0) or 0),
+        status="failed",
+        reason=reason,
+        curve=empty,
+        a_x=empty.a_table(),
+        t_bar=None,
+        triggers={},
+        path_length_m=0.0,
+        sim_time_s=0.0,
+        wall_time_s=0.0,
+        decisions=0,
+        unreachable_skipped=0,
+        blacklisted=0,
+        timings_s={},
+        config=config,
+        trajectory=np.zeros((0, 2)),
+        error=error,
+    )
 
 
 def _finite(value: Any) -> Any:

@@ -108,6 +108,15 @@ def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[i
     return passable
 
 
+def _save_overlay(output_dir: Path, decision: int, known: OccupancyGrid, saliency: Any, frontiers: list[Frontier]) -> None:
+    """The paper-style picture of one decision: heatmap, saliency areas, frontiers coloured by S(f)."""
+    from explorekit.overlays import saliency_panels, save_png
+
+    folder = output_dir / "overlays"
+    folder.mkdir(parents=True, exist_ok=True)
+    save_png(folder / f"saliency_{decision:04d}.png", saliency_panels(known, saliency, [f.centroid_cell for f in frontiers]))
+
+
 def _start_pose(spec: RunSpec, gt: GroundTruthMap, robot_radius_m: float) -> Pose2D:
     if spec.start is None:
         return default_start(gt, robot_radius_m)
@@ -119,12 +128,14 @@ def run_episode(
     output_dir: Path | str,
     registry: Registry | None = None,
     observers: tuple[object, ...] = (),
+    extra: dict[str, Any] | None = None,
 ) -> RunResult:
     """Run one episode and write ``result.json``, ``curve.csv``, ``decisions.jsonl`` and ``final_map.png``.
 
     Bad configuration, maps and start poses raise before the run starts. A plugin that fails during
     the run ends it with status ``failed``; its traceback is saved with the partial result.
-    ``observers`` are pluggy plugins implementing the observer hooks, attached for this run only.
+    ``observers`` are pluggy plugins implementing the observer hooks, attached for this run only;
+    ``extra`` adds keys to ``result.json``.
     """
     registry = registry or default_registry()
     output_dir = Path(output_dir)
@@ -141,13 +152,13 @@ def run_episode(
     for plugin in observers:
         registry.manager.register(plugin)
     try:
-        return _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir)
+        return _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir, extra or {})
     finally:
         for plugin in observers:
             registry.manager.unregister(plugin)
 
 
-def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir) -> RunResult:  # noqa: PLR0913, PLR0915
+def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir, extra) -> RunResult:  # noqa: PLR0913, PLR0915
     hook = registry.manager.hook
     wall0 = time.perf_counter()
     res = gt.grid.resolution_m
@@ -176,6 +187,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     unreachable_total = 0
     status, reason, error = "running", "", None
     known_cells, stale = -1, 0
+    last_overlay: tuple[Any, ...] | None = None
     obs = sim.reset(seed=spec.seed, start=start, on_scan=on_scan)
     decision = 0
     try:
@@ -235,6 +247,11 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             timings["strategy"] += time.perf_counter() - t
             if saliency is not None:
                 saliency_values.extend(saliency.value_at_cell(*f.centroid_cell) for f in frontiers)
+                if spec.runner.overlay_every and decision % spec.runner.overlay_every == 0:
+                    t = time.perf_counter()
+                    _save_overlay(output_dir, decision, known, saliency, frontiers)
+                    timings["overlays"] += time.perf_counter() - t
+                last_overlay = (decision, saliency, frontiers)
             if chosen is None:
                 status, reason = "frontiers_exhausted", f"strategy {spec.strategy.name!r} chose no frontier"
                 break
@@ -290,7 +307,10 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         saliency_values=saliency_values,
         error=error,
     )
-    write_result(result, output_dir, records)
+    if spec.runner.overlay_every and last_overlay is not None:
+        last_decision, last_saliency, last_frontiers = last_overlay
+        _save_overlay(output_dir, last_decision, obs.known, last_saliency, last_frontiers)
+    write_result(result, output_dir, records, extra)
     save_final_map(obs.known, result.trajectory, output_dir / "final_map.png")
     hook.explorekit_run_end(result=result, output_dir=output_dir)
     return result

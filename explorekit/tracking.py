@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import json
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -146,10 +147,33 @@ class MlflowObserver:
         self.experiment = experiment
         self.tags = dict(tags or {})
         self.run_id: str | None = None
+        self.error: str | None = None
 
     @hookimpl
     def explorekit_run_end(self, result: RunResult, output_dir: Path) -> None:
-        self.run_id = log_run_folder(output_dir, self.uri, self.experiment, self.tags)
+        try:
+            self.run_id = log_run_folder(output_dir, self.uri, self.experiment, self.tags)
+        except Exception as exc:  # noqa: BLE001 - the result is on disk; a tracking outage must not fail the run
+            self.error = f"{type(exc).__name__}: {exc}"
+            print(f"explorekit: MLflow logging failed ({self.error}); the run is kept in {output_dir}, "
+                  "upload it later with `explorekit sync`", file=sys.stderr)
+
+
+def find_complete_run(uri: str, experiment: str, config_key: str) -> str | None:
+    """The id of a finished, non-failed run of ``experiment`` with this config key, if there is one."""
+    client = _client(uri)
+    found = _retry(lambda: client.get_experiment_by_name(experiment))
+    if found is None:
+        return None
+    runs = _retry(lambda: client.search_runs(
+        [found.experiment_id],
+        filter_string=f"tags.config_key = '{config_key}' and attributes.status = 'FINISHED'",
+        max_results=5,
+    ))
+    for run in runs:
+        if run.data.tags.get("explorekit.status") != "failed":
+            return run.info.run_id
+    return None
 
 
 class PrepareTracking(Callback):

@@ -1,0 +1,6 @@
+# @package _global_
+# Table I configuration IG+S(2): strategy ig, beta = 2.
+defaults:
+  - override /strategy: ig
+beta: 2.0
+label: "IG+S(2)"

@@ -1,0 +1,104 @@
+"""One job of ``explorekit run``: resume check, the episode, result files and tracking.
+
+In a sweep, a job never takes the sweep down: bad input or a crash is recorded as a ``failed``
+result with its traceback (on disk and in MLflow) and the other jobs go on. A job whose config
+already has a complete result in the tracking store (or in its folder) is skipped, so rerunning an
+interrupted sweep only runs what is missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from explorekit.results import RESULT_FILE, failed_result, write_result
+
+IGNORED_FOR_KEY = ("output_dir", "tracking", "runner")
+
+
+@dataclass(frozen=True)
+class JobContext:
+    """Where a job runs and how it is labelled: the launcher's facts, passed in by the CLI."""
+
+    output_dir: Path
+    launch_dir: Path
+    multirun: bool
+    job_num: int
+    sweep_id: str
+    overrides: tuple[str, ...]
+
+
+def config_key(raw: dict[str, Any]) -> str:
+    """A hash of everything that determines an episode's outcome (not where or how it is logged)."""
+    relevant = {k: v for k, v in raw.items() if k not in IGNORED_FOR_KEY}
+    return hashlib.sha256(json.dumps(relevant, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _complete_on_disk(output_dir: Path, key: str) -> bool:
+    path = output_dir / RESULT_FILE
+    if not path.exists():
+        return False
+    summary = json.loads(path.read_text())
+    return summary.get("status") != "failed" and summary.get("config_key") == key
+
+
+def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()) -> dict[str, Any]:
+    """Run (or skip) one job and return its summary; raises only for bad input outside a sweep."""
+    from explorekit.cli import INPUT_ERRORS, format_table
+    from explorekit.runner import run_episode
+    from explorekit.tracking import MlflowObserver, find_complete_run, git_commit, log_run_folder, resolve_tracking_uri
+
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(raw, dict)
+    key = config_key(raw)
+    tracking = raw.get("tracking") or {}
+    backend = tracking.get("backend", "none")
+    uri = resolve_tracking_uri(tracking.get("uri"), job.launch_dir) if backend == "mlflow" else None
+    experiment = tracking.get("experiment", "explorekit")
+    tags = {"git_commit": git_commit(str(job.launch_dir)), "job_num": str(job.job_num), "sweep_id": job.sweep_id,
+            "overrides": " ".join(job.overrides), "config_key": key, "label": str(raw.get("label") or "")}
+    if job.multirun:
+        done = find_complete_run(uri, experiment, key) if uri else None
+        if done or _complete_on_disk(job.output_dir, key):
+            print(f"[job {job.job_num}] skipped: a complete result exists ({done or job.output_dir})")
+            return {"status": "skipped", "config_key": key}
+    all_observers = list(observers)
+    if uri:
+        all_observers.append(MlflowObserver(uri, experiment, tags))
+    try:
+        result = run_episode(cfg, job.output_dir, observers=tuple(all_observers), extra={"config_key": key})
+    except INPUT_ERRORS as exc:
+        if not job.multirun:
+            print(f"explorekit: error: {exc}", file=sys.stderr)
+            raise SystemExit(2) from None
+        result = _record_failure(raw, key, job, exc, uri, experiment, tags, log_run_folder)
+    except Exception as exc:  # noqa: BLE001 - a crashed job is recorded, never lost, and the sweep goes on
+        if not job.multirun:
+            raise
+        result = _record_failure(raw, key, job, exc, uri, experiment, tags, log_run_folder)
+    print(format_table(result))
+    print(f"results in {job.output_dir}")
+    if result.status == "failed":
+        print(f"explorekit: job {job.job_num} failed: {result.reason}", file=sys.stderr)
+        if not job.multirun:
+            raise SystemExit(1)
+    return result.summary()
+
+
+def _record_failure(raw, key, job, exc, uri, experiment, tags, log_run_folder):  # noqa: PLR0913
+    result = failed_result(raw, f"{type(exc).__name__}: {exc}", traceback.format_exc())
+    write_result(result, job.output_dir, [], extra={"config_key": key})
+    if uri:
+        try:
+            log_run_folder(job.output_dir, uri, experiment, tags)
+        except Exception as tracking_exc:  # noqa: BLE001 - the failure is on disk; tracking can be synced later
+            print(f"explorekit: could not log the failed job to MLflow ({tracking_exc}); run `explorekit sync`",
+                  file=sys.stderr)
+    return result
