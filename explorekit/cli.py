@@ -8,6 +8,7 @@ from typing import Any
 
 from omegaconf import DictConfig
 
+from explorekit.comparison import ReportError
 from explorekit.hookspecs import hookimpl
 from explorekit.maps import MapFormatError, StartPoseError
 from explorekit.plugins import PluginError, default_registry
@@ -20,6 +21,10 @@ commands:
   run [hydra overrides]   run one episode, or a sweep with -m (e.g. explorekit run -m strategy=nf,ig seed=0,1)
   plugins                 list every registered strategy, saliency provider, termination criterion,
                           simulator and map source, with the package that provides it
+  report [--experiment E] [--sweep S] [--out DIR]
+                          Table I (Markdown, LaTeX, HTML), the progression plot and the +S(beta)
+                          statistics from MLflow, logged back as a "report" run
+  sync [PATHS] [--uri U]  upload run folders missing from the tracking store (after an outage)
 """
 
 INPUT_ERRORS = (ConfigError, MapFormatError, StartPoseError, PluginError)
@@ -122,10 +127,18 @@ def main(argv: list[str] | None = None) -> None:
             run(rest)
         elif command == "plugins":
             list_plugins()
+        elif command == "report":
+            from explorekit.report import main as report_main
+
+            report_main(rest)
+        elif command == "sync":
+            from explorekit.sync import main as sync_main
+
+            sync_main(rest)
         else:
             print(f"explorekit: unknown command {command!r}\n\n{USAGE}", file=sys.stderr)
             raise SystemExit(2)
-    except PluginError as exc:
+    except (PluginError, ReportError) as exc:
         print(f"explorekit: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
 

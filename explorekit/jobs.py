@@ -65,7 +65,13 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
     tags = {"git_commit": git_commit(str(job.launch_dir)), "job_num": str(job.job_num), "sweep_id": job.sweep_id,
             "overrides": " ".join(job.overrides), "config_key": key, "label": str(raw.get("label") or "")}
     if job.multirun:
-        done = find_complete_run(uri, experiment, key) if uri else None
+        done = None
+        if uri:
+            try:
+                done = find_complete_run(uri, experiment, key)
+            except Exception as exc:  # noqa: BLE001 - an unreachable store must not stop the sweep
+                print(f"explorekit: cannot ask {uri} for complete runs ({type(exc).__name__}); running the job",
+                      file=sys.stderr)
         if done or _complete_on_disk(job.output_dir, key):
             print(f"[job {job.job_num}] skipped: a complete result exists ({done or job.output_dir})")
             return {"status": "skipped", "config_key": key}

@@ -25,10 +25,8 @@ def load_runs(uri: str, experiment: str, sweep_id: str | None = None) -> list[Ru
     if found is None:
         names = sorted(e.name for e in _retry(lambda: client.search_experiments()))
         raise ReportError(f"no MLflow experiment named {experiment!r} at {uri}; experiments there: {', '.join(names) or '(none)'}")
-    query = "tags.report = 'true'"
     runs = [r for r in _retry(lambda: client.search_runs([found.experiment_id], max_results=50000))
             if r.data.tags.get("report") != "true"]
-    del query
     if sweep_id is not None:
         runs = [r for r in runs if r.data.tags.get("sweep_id") == sweep_id]
         if not runs:
@@ -105,7 +103,8 @@ def to_latex(table: Table) -> str:
                     text = r"\cellcolor{CornflowerBlue}" + text
                 out.append(text)
             name = lab.replace("*", "$^*$")
-            lines.append(f"{env.replace('_', r'\_')} & \\texttt{{{name}}} & " + " & ".join(out) + r" \\")
+            env_tex = env.replace("_", r"\_")
+            lines.append(env_tex + r" & \texttt{" + name + "} & " + " & ".join(out) + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}"]
     return "\n".join(lines) + "\n"
 

@@ -1,9 +1,12 @@
 # @package _global_
 # A tiny version of table1 for tests: one small map, NF and NF+S(-2), two seeds, the random saliency
-# baseline (no network), joblib launcher. explorekit run -m +experiment=smoke
+# baseline without a network (relu_field statistics), joblib launcher. explorekit run -m +experiment=smoke
 defaults:
   - override /saliency: random
   - override /hydra/launcher: joblib
+
+saliency:
+  statistics: relu_field
 
 tracking:
   experiment: smoke

@@ -1,0 +1,97 @@
+"""Issue 5: presets, launchers, failed jobs, resume and the report, through real multiruns and MLflow."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from explorekit.comparison import ReportError, RunRow, build_table
+from explorekit.report import load_runs
+
+EXPLOREKIT = str(Path(sys.executable).with_name("explorekit"))
+
+
+def cli(cwd, *args, check=True):
+    proc = subprocess.run([EXPLOREKIT, *args], capture_output=True, text=True, cwd=cwd)
+    if check:
+        assert proc.returncode == 0, proc.stderr[-4000:]
+    return proc
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """`explorekit run -m +experiment=smoke` (joblib launcher), then `explorekit report`."""
+    root = tmp_path_factory.mktemp("smoke")
+    cli(root, "run", "-m", "+experiment=smoke", f"hydra.sweep.dir={root / 'sweep'}")
+    report = cli(root, "report", "--experiment", "smoke", "--out", str(root / "report"))
+    return root, report
+
+
+@pytest.mark.slow
+def test_smoke_sweep_report_matches_the_runs_own_results(smoke):
+    root, report = smoke
+    results = [json.loads(p.read_text()) for p in sorted((root / "sweep").glob("*/result.json"))]
+    assert len(results) == 4 and {r["status"] for r in results} == {"frontiers_exhausted"}
+    table = json.loads((root / "report" / "table1.json").read_text())["cells"]["kth_50052754"]
+    for label, beta in (("NF", 0.0), ("NF+S(-2)", -2.0)):
+        runs = [r for r in results if r["config"]["beta"] == beta]
+        for column in ("A_30", "A_50", "A_99"):
+            values = [r["a_x"][column] for r in runs]
+            assert table[label][column]["mean"] == pytest.approx(sum(values) / len(values))
+            assert table[label][column]["n"] == 2
+    for name in ("table1.md", "table1.tex", "table1.html", "progression.png", "comparisons.md"):
+        assert (root / "report" / name).stat().st_size > 100
+    assert "NF+S(-2)" in report.stdout and "booktabs" in (root / "report" / "table1.tex").read_text()
+    assert "Mann" in (root / "report" / "comparisons.md").read_text()
+
+
+@pytest.mark.slow
+def test_rerunning_a_sweep_skips_complete_jobs(smoke):
+    root, _ = smoke
+    again = cli(root, "run", "-m", "+experiment=smoke", f"hydra.sweep.dir={root / 'again'}")
+    assert again.stdout.count("skipped: a complete result exists") == 4
+    rows = load_runs(f"sqlite:///{root}/mlflow.db", "smoke")
+    assert len(rows) == 4  # no duplicates; the report run is not an episode
+
+
+@pytest.mark.slow
+def test_a_crashing_job_is_recorded_failed_and_the_sweep_goes_on(tmp_path):
+    proc = cli(tmp_path, "run", "-m", "map=kth_50052754", "strategy.alpha=0.0,7.0", "hydra/launcher=joblib",
+               f"hydra.sweep.dir={tmp_path / 's'}", "tracking.experiment=crash", check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    statuses = {}
+    for path in (tmp_path / "s").glob("*/result.json"):
+        summary = json.loads(path.read_text())
+        statuses[summary["config"]["strategy"]["alpha"]] = summary
+    assert statuses[0.0]["status"] == "frontiers_exhausted"
+    assert statuses[7.0]["status"] == "failed"
+    assert "strategy.alpha=7.0 is outside the allowed range" in statuses[7.0]["reason"]
+    assert "Traceback" in statuses[7.0]["error"]
+    report = cli(tmp_path, "report", "--experiment", "crash", "--out", str(tmp_path / "r"))
+    assert "Failed jobs (1)" in report.stdout
+
+
+@pytest.mark.slow
+def test_submitit_local_launcher_runs_a_two_job_sweep(tmp_path):
+    cli(tmp_path, "run", "-m", "map=kth_50052752", "seed=0,1", "hydra/launcher=submitit_local", "tracking=none",
+        "hydra.launcher.timeout_min=10", f"hydra.sweep.dir={tmp_path / 's'}")
+    seeds = sorted(json.loads(p.read_text())["seed"] for p in (tmp_path / "s").glob("*/result.json"))
+    assert seeds == [0, 1]
+
+
+def test_report_refuses_missing_experiments_empty_sweeps_and_mixed_maps(tmp_path, smoke):
+    root, _ = smoke
+    proc = cli(root, "report", "--experiment", "nope", check=False)
+    assert proc.returncode == 2 and "no MLflow experiment named 'nope'" in proc.stderr and "smoke" in proc.stderr
+    proc = cli(root, "report", "--experiment", "smoke", "--sweep", "multirun/none", check=False)
+    assert proc.returncode == 2 and "sweep 'multirun/none' has no runs" in proc.stderr
+    proc = cli(tmp_path, "report", check=False)
+    assert proc.returncode == 2 and "no tracking store" in proc.stderr
+    with pytest.raises(ReportError, match="no runs to report"):
+        build_table([])
+    mixed = [RunRow("a", "kth_1", "NF", 0, "frontiers_exhausted", {"A_30": 1.0}),
+             RunRow("b", "kth_2", "NF+S(-2)", 0, "frontiers_exhausted", {"A_30": 2.0})]
+    with pytest.raises(ReportError, match="mixes maps across configurations"):
+        build_table(mixed)
