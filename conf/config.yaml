@@ -24,6 +24,8 @@ runner:
   progress: true
   # Save a saliency overlay (heatmap, areas, frontiers coloured by S) every N decisions; 0 = never.
   overlay_every: 10
+  # A last bound on an episode, for simulators whose clock does not advance.
+  max_decisions: 20000
 
 # null: Hydra's run/job folder.
 output_dir: null

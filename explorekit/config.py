@@ -49,15 +49,18 @@ class RunnerSettings:
 
     An episode is truncated after ``no_progress_decisions`` decisions without a newly observed cell.
     ``overlay_every`` > 0 saves a saliency overlay every that many decisions (and at the last one).
+    ``max_decisions`` bounds an episode even when a simulator's clock stands still.
     """
 
     no_progress_decisions: int = 40
     progress: bool = True
     overlay_every: int = 0
+    max_decisions: int = 20000
 
     def __post_init__(self) -> None:
         check_range("runner.no_progress_decisions", self.no_progress_decisions, low=1, integer=True)
         check_range("runner.overlay_every", self.overlay_every, low=0, integer=True)
+        check_range("runner.max_decisions", self.max_decisions, low=1, integer=True)
 
 
 @dataclass

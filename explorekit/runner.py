@@ -28,6 +28,7 @@ from explorekit.planning import distance_field, extract_path
 from explorekit.plugins import Registry, default_registry
 from explorekit.protocols import DecisionContext, DecisionState, Goal
 from explorekit.results import DecisionRecord, RunResult, write_result
+from explorekit.saliency import SaliencyMap
 
 
 class PluginFailure(RuntimeError):
@@ -115,6 +116,36 @@ def _save_overlay(output_dir: Path, decision: int, known: OccupancyGrid, salienc
     folder = output_dir / "overlays"
     folder.mkdir(parents=True, exist_ok=True)
     save_png(folder / f"saliency_{decision:04d}.png", saliency_panels(known, saliency, [f.centroid_cell for f in frontiers]))
+
+
+def _stall_reason(stalled: list[DecisionRecord]) -> str:
+    """Why the last decisions observed nothing new: a robot that does not move, two goals taken in
+    turn, or goals that lead nowhere new."""
+    n = len(stalled)
+    moved = stalled[-1].distance_m - stalled[0].distance_m
+    goals = {tuple(r.goal_cell) for r in stalled if r.goal_cell is not None}
+    if moved < 0.5:
+        return f"no progress: the robot moved {moved:.2f} m in the last {n} decisions and observed no new cell"
+    if len(goals) <= 2:
+        return f"oscillation between {len(goals)} goals {sorted(goals)} for {n} decisions without a new cell observed"
+    return f"no new cell observed in {n} decisions over {len(goals)} goals (unreachable or unobservable frontiers)"
+
+
+def _check_saliency(saliency: Any, provider: str) -> None:
+    """A provider's map must be a SaliencyMap with a finite heatmap in [0, 1] and areas of its shape."""
+    if saliency is None:
+        return
+    if not isinstance(saliency, SaliencyMap):
+        raise PluginFailure(f"saliency provider {provider!r} returned {type(saliency).__name__}, expected SaliencyMap or None")
+    heat = np.asarray(saliency.heat)
+    if heat.shape != tuple(saliency.transform.size) or saliency.labels.shape != heat.shape:
+        raise PluginFailure(f"saliency provider {provider!r} returned a heatmap of shape {heat.shape}, labels of shape "
+                            f"{saliency.labels.shape} and an image of size {tuple(saliency.transform.size)}; they must agree")
+    values = np.asarray(saliency.area_values)
+    if not (np.all(np.isfinite(heat)) and np.all(np.isfinite(values))):
+        raise PluginFailure(f"saliency provider {provider!r} returned NaN or infinite saliency values")
+    if heat.size and (heat.min() < 0 or heat.max() > 1):
+        raise PluginFailure(f"saliency provider {provider!r} returned heat outside [0, 1]: [{heat.min():.3g}, {heat.max():.3g}]")
 
 
 def _start_pose(spec: RunSpec, gt: GroundTruthMap, robot_radius_m: float) -> Pose2D:
@@ -221,6 +252,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
                 saliency = provider.compute(known)
             except Exception as exc:
                 raise PluginFailure(f"saliency provider {spec.saliency.name!r} raised {type(exc).__name__}: {exc}") from exc
+            _check_saliency(saliency, spec.saliency.name)
             timings["saliency"] += time.perf_counter() - t
             coverage_now = recorder.last_coverage
             state = DecisionState(known, obs.pose, frontiers, obs.time_s, obs.distance_m, coverage_now, decision, saliency)
@@ -280,7 +312,9 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             elif step.truncated:
                 status, reason = "truncated", "the simulator reached its time limit"
             elif stale >= spec.runner.no_progress_decisions:
-                status, reason = "truncated", f"no new cell observed in {stale} decisions (unreachable or oscillating goals)"
+                status, reason = "truncated", _stall_reason(records[-stale:])
+            elif decision >= spec.runner.max_decisions:
+                status, reason = "truncated", f"reached the decision limit runner.max_decisions={spec.runner.max_decisions}"
     except Exception as exc:  # noqa: BLE001 - any plugin fault must end the run with its result saved
         status = "failed"
         reason = str(exc)
