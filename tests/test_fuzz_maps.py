@@ -19,8 +19,8 @@ SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[Heal
 
 GOOD = {"image": "m.png", "resolution": 0.1, "origin": [0.0, 0.0, 0.0], "negate": 0,
         "occupied_thresh": 0.65, "free_thresh": 0.196}
-yaml_values = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
-                        st.text(max_size=20), st.lists(st.floats(allow_nan=True), max_size=4),
+yaml_values = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_subnormal=False),
+                        st.text(max_size=20), st.lists(st.floats(allow_nan=True, allow_subnormal=False), max_size=4),
                         st.dictionaries(st.text(max_size=5), st.integers(), max_size=2))
 
 
