@@ -25,6 +25,9 @@ commands:
                           Table I (Markdown, LaTeX, HTML), the progression plot and the +S(beta)
                           statistics from MLflow, logged back as a "report" run
   sync [PATHS] [--uri U]  upload run folders missing from the tracking store (after an outage)
+  evaluate-termination DIR [--checkpoint C] [--out O]
+                          accuracy, precision, recall and F1 of the termination classifier on a folder
+                          with EXPLORED/ and NOT_EXPLORED/ map images
 """
 
 INPUT_ERRORS = (ConfigError, MapFormatError, StartPoseError, PluginError)
@@ -131,6 +134,10 @@ def main(argv: list[str] | None = None) -> None:
             from explorekit.report import main as report_main
 
             report_main(rest)
+        elif command == "evaluate-termination":
+            from training.evaluate import main as evaluate_main
+
+            raise SystemExit(evaluate_main(rest))
         elif command == "sync":
             from explorekit.sync import main as sync_main
 

@@ -41,7 +41,7 @@ IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
 CHECKPOINT_FORMAT = "explorekit-termination-checkpoint"
 CHECKPOINT_FORMAT_VERSION = 1
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "data" / "termination_b1.pt"
-TRAIN_HINT = "train one with `python -m training.train` (see training/README) or pass checkpoint=<path>"
+TRAIN_HINT = "train one with `python -m training.train` (see training/MODEL_CARD.md) or pass checkpoint=<path>"
 THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
 MAX_DEFAULT_THREADS = 8
 _configured_threads: int | None = None

@@ -1,0 +1,23 @@
+# A seeded procedural building floor plan: map=procedural map.seed=17 [map.max_rotation_deg=180]
+# Lengths in metres; start: null picks the most open cell inside the rooms.
+source: procedural
+seed: 0
+min_side_m: 20.0
+max_side_m: 50.0
+resolution_m: 0.1
+margin_m: 5.0
+wall_cells_min: 1
+wall_cells_max: 3
+corridor_min_m: 1.6
+corridor_max_m: 3.0
+room_min_m: 3.0
+room_max_m: 9.0
+door_min_m: 0.9
+door_max_m: 1.6
+hall_probability: 0.15
+notch_probability: 0.4
+cross_corridor_probability: 0.5
+extra_door_probability: 0.25
+window_probability: 0.15
+max_rotation_deg: 0.0
+start: null

@@ -1,0 +1,121 @@
+"""The training pipeline end to end at tiny settings: generate → train → evaluate, resume, and bad inputs."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from explorekit.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
+from training.conf_io import load_config
+from training.data import DatasetError
+from training.evaluate import EvaluationError, evaluate_termination, main as evaluate_main
+from training.generate import MANIFEST_FIELDS, generate
+from training.labels import LABEL_RULE_VERSION
+from training.train import train
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("dataset")
+    generate(load_config("generate_tiny", [f"dataset_dir={folder}"]))
+    return folder
+
+
+def _train(dataset: Path, out: Path, *overrides: str) -> Path:
+    return train(load_config("train_tiny", [f"dataset_dir={dataset}", f"output_dir={out}", f"checkpoint_out={out / 'ck.pt'}", *overrides]))
+
+
+@pytest.fixture(scope="module")
+def trained(dataset, tmp_path_factory) -> tuple[Path, Path]:
+    out = tmp_path_factory.mktemp("train")
+    return out, _train(dataset, out)
+
+
+def _rows(dataset: Path) -> list[dict[str, str]]:
+    with (dataset / "manifest.csv").open() as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_generate_writes_labelled_snapshots_and_manifest(dataset):
+    rows = _rows(dataset)
+    assert tuple(rows[0]) == MANIFEST_FIELDS
+    assert {r["split"] for r in rows} == {"train", "val"}
+    assert {r["label"] for r in rows} == {"explored", "not-explored"}
+    for row in rows:
+        folder = "EXPLORED" if row["label"] == "explored" else "NOT_EXPLORED"
+        assert row["path"].startswith(f"{row['split']}/{folder}/")
+        image = cv2.imread(str(dataset / row["path"]), cv2.IMREAD_UNCHANGED)
+        assert image.shape == (64, 64) and image.dtype == np.uint8
+    for building in {r["building"] for r in rows}:
+        times = [float(r["time_s"]) for r in rows if r["building"] == building]
+        assert times == sorted(times) and times[0] == 0.0
+        last = [r for r in rows if r["building"] == building][-1]
+        assert last["label"] == "explored" and last["branch"] == "identical"
+
+
+def test_generate_rerun_skips_finished_episodes(dataset):
+    before = {p: p.stat().st_mtime_ns for p in dataset.glob("*/*/*.png")}
+    generate(load_config("generate_tiny", [f"dataset_dir={dataset}"]))
+    after = {p: p.stat().st_mtime_ns for p in dataset.glob("*/*/*.png")}
+    assert before == after
+
+
+def test_trained_checkpoint_is_read_by_evaluate(trained, dataset, tmp_path, capsys):
+    _, checkpoint = trained
+    classifier = load_checkpoint(checkpoint)
+    meta = classifier.metadata
+    assert meta.input_size == 64 and meta.label_rule_version == LABEL_RULE_VERSION
+    assert meta.training_data["splits"]["train"]["images"] > 0 and meta.metrics["steps"] == 2
+    report = evaluate_termination(dataset / "val", checkpoint, tmp_path)
+    n_val = sum(r["split"] == "val" for r in _rows(dataset))
+    assert report.metrics["n"] == n_val and report.confusion_png.is_file()
+    with report.probabilities_csv.open() as handle:
+        probabilities = list(csv.DictReader(handle))
+    assert len(probabilities) == n_val and all(0.0 <= float(r["p_explored"]) <= 1.0 for r in probabilities)
+    assert evaluate_main([str(dataset / "val"), "--checkpoint", str(checkpoint), "--out", str(tmp_path / "cli")]) == 0
+    assert "accuracy=" in capsys.readouterr().out
+
+
+def test_resume_continues_to_the_same_step_count(trained, dataset, tmp_path, capsys):
+    out, _ = trained
+    resumed = tmp_path / "resumed"
+    shutil.copytree(out, resumed)
+    checkpoint = _train(dataset, resumed, "epochs=2")
+    assert "resuming from" in capsys.readouterr().out
+    metrics = load_checkpoint(checkpoint).metadata.metrics
+    assert metrics["steps"] == 4 and [h["epoch"] for h in metrics["history"]] == [1, 2]
+
+
+def test_bad_inputs_get_clear_errors(trained, dataset, tmp_path):
+    _, checkpoint = trained
+    with pytest.raises(EvaluationError, match="holds no map image"):
+        evaluate_termination(tmp_path, checkpoint)
+    one_class = tmp_path / "one"
+    shutil.copytree(dataset / "val" / "EXPLORED", one_class / "EXPLORED")
+    with pytest.raises(EvaluationError, match="only in EXPLORED/"):
+        evaluate_termination(one_class, checkpoint)
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(dataset / "val", corrupt)
+    (corrupt / "NOT_EXPLORED" / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\nnot really")
+    with pytest.raises(EvaluationError, match="broken.png"):
+        evaluate_termination(corrupt, checkpoint)
+    other = save_checkpoint(tmp_path / "other.pt", build_model(), CheckpointMetadata(input_size=64, label_rule_version="someone-else-v3"))
+    with pytest.raises(EvaluationError, match="label rule 'someone-else-v3'"):
+        evaluate_termination(dataset / "val", other)
+    assert evaluate_main([str(tmp_path / "empty-does-not-exist"), "--checkpoint", str(checkpoint)]) == 2
+    with pytest.raises(DatasetError, match="no manifest.csv"):
+        _train(tmp_path / "nothing", tmp_path / "t1")
+    lonely = tmp_path / "lonely"
+    shutil.copytree(dataset, lonely)
+    rows = [r for r in _rows(lonely) if not (r["split"] == "train" and r["label"] == "explored")]
+    with (lonely / "manifest.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=MANIFEST_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    with pytest.raises(DatasetError, match="no 'explored' image"):
+        _train(lonely, tmp_path / "t2")

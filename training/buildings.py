@@ -1,0 +1,108 @@
+"""The buildings of the data set: which split each belongs to, and how each is put on disk and started in.
+
+The KTH plans are split by building and never share a split. Floors of one building (``PLAN1``/``PLAN2``
+of 50010535) and plans with consecutive ids and the same outline (50015847/50015848) stay together.
+The held-out test buildings are never used for training or model selection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from explorekit.grid import Pose2D
+from explorekit.maps import GroundTruthMap, clearance_m, default_start, load_map_server, reachable_area, traversable_mask
+from explorekit_maps.procedural import ProceduralConfig, generate_plan, rotate_map, save_with_rooms
+from explorekit_maps.sources import bundled_maps
+
+SPLITS = ("train", "val", "test")
+TEST_KTH: tuple[str, ...] = ("kth_50052751", "kth_50052752", "kth_50052754", "kth_50052748", "kth_50052750")
+
+
+class SplitError(ValueError):
+    """A building assigned to two splits, or a building that does not exist."""
+
+
+@dataclass(frozen=True)
+class Building:
+    """One building of the data set: its id, split and how to build it."""
+
+    building_id: str
+    split: str
+    kind: str  # "kth" or "procedural"
+    seed: int = 0
+    rotation_deg: float = 0.0
+
+    def load(self, procedural: dict) -> GroundTruthMap:
+        """The ground truth of this building (procedural options from the generation config)."""
+        if self.kind == "kth":
+            gt = load_map_server(bundled_maps()[self.building_id], self.building_id)
+        else:
+            gt = generate_plan(ProceduralConfig(seed=self.seed, **procedural))
+        return rotate_map(gt, self.rotation_deg, self.building_id) if self.rotation_deg else gt
+
+    def materialise(self, folder: Path, procedural: dict) -> Path:
+        """Write this building as a map_server folder under ``folder`` (once) and return its YAML."""
+        yaml_path = folder / self.building_id / f"{self.building_id}.yaml"
+        if not yaml_path.exists():
+            save_with_rooms(self.load(procedural), yaml_path.parent, self.building_id)
+        return yaml_path
+
+
+def outside_fraction(gt: GroundTruthMap, robot_radius_m: float) -> float:
+    """The share of the area reachable from ``default_start`` that lies outside every room.
+
+    Near 0 for a closed building; large when the robot can leave it (a leaking plan), whose runs
+    then explore the free space around the building.
+    """
+    reachable = reachable_area(gt, default_start(gt, robot_radius_m), robot_radius_m)
+    inside = gt.rooms > 0 if gt.rooms is not None else np.ones(gt.grid.shape, dtype=bool)
+    return float((reachable & ~inside).sum() / max(1, reachable.sum()))
+
+
+def check_splits(kth: dict[str, list[str]]) -> None:
+    """Every KTH id exists and sits in exactly one split; the test buildings are in no other split."""
+    known = bundled_maps()
+    seen: dict[str, str] = {}
+    for split, ids in kth.items():
+        if split not in SPLITS:
+            raise SplitError(f"splits.{split} is not a split; splits are {', '.join(SPLITS)}")
+        for building in ids:
+            if building not in known:
+                raise SplitError(f"splits.{split}.kth: {building!r} is not a bundled map; known: {', '.join(sorted(known))}")
+            if building in seen:
+                raise SplitError(f"building {building!r} is in both split {seen[building]!r} and split {split!r}")
+            seen[building] = split
+
+
+def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: float) -> list[Building]:
+    """The procedural and KTH buildings of one split, from its config section.
+
+    Procedural seeds are ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never
+    share a seed; a deterministic ``rotated_fraction`` of them is turned by a seed-derived angle.
+    """
+    out = [Building(b, split, "kth") for b in section.get("kth", [])]
+    start = int(section.get("seed_start", 0)) + seed_offset
+    for seed in range(start, start + int(section.get("procedural", 0))):
+        rng = np.random.default_rng([seed, 7])
+        angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
+        out.append(Building(f"procedural_{seed}", split, "procedural", seed, round(angle, 1)))
+    return out
+
+
+def random_start(gt: GroundTruthMap, robot_radius_m: float, rng: np.random.Generator, extra_clearance_m: float = 0.3) -> Pose2D:
+    """A random start inside the rooms, in the traversable region of ``default_start``, clear of walls."""
+    anchor = default_start(gt, robot_radius_m)
+    clear = (traversable_mask(gt.grid, robot_radius_m) & (clearance_m(gt.grid) > robot_radius_m + extra_clearance_m)).astype(np.uint8)
+    _, labels = cv2.connectedComponents(traversable_mask(gt.grid, robot_radius_m).astype(np.uint8), connectivity=8)
+    row, col = gt.grid.world_to_cell(anchor.x, anchor.y)
+    inside = gt.rooms > 0 if gt.rooms is not None else np.ones(gt.grid.shape, dtype=bool)
+    candidates = np.argwhere((labels == labels[row, col]) & clear.astype(bool) & inside)
+    if len(candidates) == 0:
+        return anchor
+    r, c = candidates[int(rng.integers(len(candidates)))]
+    x, y = gt.grid.cell_to_world(int(r), int(c))
+    return Pose2D(round(float(x), 2), round(float(y), 2), round(float(rng.uniform(-np.pi, np.pi)), 3))

@@ -1,0 +1,34 @@
+# A tiny data set for tests: two small buildings, short intervals, small images.
+defaults:
+  - generate
+  - _self_
+dataset_dir: ???
+n_jobs: 1
+progress: false
+interval_s: 60.0
+image_size: 64
+rotated_fraction: 0.0
+strategies: [nf]
+procedural:
+  min_side_m: 20.0
+  max_side_m: 22.0
+  window_probability: 0.15
+splits:
+  train:
+    procedural: 0
+    procedural_runs: 1
+    seed_start: 0
+    kth: [kth_50052751]
+    kth_runs: 1
+  val:
+    procedural: 1
+    procedural_runs: 1
+    seed_start: 0
+    kth: []
+    kth_runs: 1
+  test:
+    procedural: 0
+    procedural_runs: 1
+    seed_start: 0
+    kth: []
+    kth_runs: 1

@@ -1,0 +1,27 @@
+# Fine-tuning: python -m training.train [key=value ...]
+# The shipped checkpoint: see training/MODEL_CARD.md for the exact command.
+dataset_dir: datasets/termination
+output_dir: training_runs/b1
+checkpoint_out: explorekit/data/termination_b1.pt
+input_size: 256            # 500 as in the paper; smaller for CPU
+batch_size: 16
+epochs: 10
+max_steps_per_epoch: null  # null: one pass over the training images per epoch
+max_train_images: null     # null: all
+max_val_images: null
+max_test_images: null
+lr: 1.0e-4                 # Adam
+weight_decay: 0.0
+patience: 3                # early stopping on validation loss
+balance: class_weights     # class_weights | none
+pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
+device: auto               # auto: CUDA when present
+threads: 2
+seed: 0
+save_every_steps: 100      # resume state cadence
+fp16_weights: true         # store the checkpoint weights as fp16 (~13 MB)
+progress: true
+mlflow:
+  enabled: true
+  tracking_uri: null       # null: sqlite:///<cwd>/mlflow.db (absolute)
+  experiment: termination-training

@@ -1,0 +1,79 @@
+"""The generated data set in memory: manifest rows, images at the model input size, labels and augmentation.
+
+Images are read once through ``explorekit.render.load_map_image`` (the loader inference uses for
+images from disk) and kept as uint8, so an epoch costs no decoding. Augmentation draws one of the
+eight 90° rotations and flips per image from a generator seeded by the training step, so a resumed
+run sees the same batches.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explorekit.model import CLASS_NAMES
+from explorekit.render import MapImageError, load_map_image
+
+
+class DatasetError(ValueError):
+    """A data set folder or manifest that cannot be trained on; says what is missing."""
+
+
+@dataclass(frozen=True)
+class SplitData:
+    """One split: images (N, S, S) uint8, labels (N,) with 1 = explored, and the manifest rows."""
+
+    name: str
+    images: np.ndarray
+    labels: np.ndarray
+    rows: list[dict[str, str]]
+
+    def counts(self) -> dict[str, int]:
+        return {CLASS_NAMES[k]: int(np.sum(self.labels == k)) for k in range(len(CLASS_NAMES))}
+
+
+def read_manifest(dataset: Path) -> list[dict[str, str]]:
+    """The rows of ``<dataset>/manifest.csv``; a clear error when the data set is missing or empty."""
+    manifest = dataset / "manifest.csv"
+    if not manifest.is_file():
+        raise DatasetError(f"data set {dataset} has no manifest.csv; generate one with `python -m training.generate dataset_dir={dataset}`")
+    with manifest.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows:
+        raise DatasetError(f"data set {dataset}: manifest.csv lists no image")
+    return rows
+
+
+def generation_config(dataset: Path) -> dict[str, Any]:
+    """The generation config saved beside the data set (label rule, rendering), or {} when absent."""
+    path = dataset / "generate_config.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None) -> SplitData:
+    """The images of ``split`` at ``size`` × ``size``; at most ``max_images`` (evenly spaced) when given."""
+    chosen = [r for r in rows if r["split"] == split]
+    if max_images is not None and len(chosen) > max_images:
+        chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, max_images).astype(int)]
+    images = np.zeros((len(chosen), size, size), dtype=np.uint8)
+    for i, row in enumerate(chosen):
+        try:
+            images[i] = load_map_image(dataset / row["path"], size)
+        except MapImageError as error:
+            raise DatasetError(f"data set {dataset}, split {split}: {error}") from None
+    labels = np.array([CLASS_NAMES.index(r["label"]) for r in chosen], dtype=np.int64)
+    return SplitData(split, images, labels, chosen)
+
+
+def augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group)."""
+    out = np.empty_like(images)
+    for i, image in enumerate(images):
+        turned = np.rot90(image, int(rng.integers(4)))
+        out[i] = turned[:, ::-1] if rng.random() < 0.5 else turned
+    return out

@@ -1,0 +1,335 @@
+"""Fine-tuning the termination classifier: EfficientNet-B1, 2 classes, on a generated data set.
+
+``python -m training.train [overrides]`` (config ``training/conf/train.yaml``). Adam, class-weighted
+cross entropy, 90° rotation and flip augmentation, early stopping on validation loss. A resume state
+is saved every ``save_every_steps`` steps and after every epoch in ``output_dir``; rerunning the same
+command continues from it and reaches the same step count as an uninterrupted run. The best
+validation model is written as an ``explorekit.model`` checkpoint with the label-rule version, the
+training-data summary and the validation and test (held-out buildings) metrics. MLflow receives the
+curves, the confusion matrix, ROC and PR figures, and the manifest; the checkpoint is written first,
+so a tracking failure loses nothing.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from explorekit.model import (
+    CLASS_NAMES,
+    CheckpointMetadata,
+    Classifier,
+    build_model,
+    configure_torch_threads,
+    save_checkpoint,
+)
+from explorekit.validation import ConfigError, check_choice, check_range
+from training.conf_io import load_config
+from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
+from training.labels import rule_from_mapping
+from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
+
+RESUME_FILE = "resume.pt"
+BEST_FILE = "best_weights.pt"
+
+
+def resolve_device(name: str) -> torch.device:
+    """``auto`` → CUDA when present, else CPU; ``cpu``/``cuda`` as given (``cuda`` without a GPU is an error)."""
+    check_choice("device", name, ("auto", "cpu", "cuda"))
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("device='cuda' but torch sees no CUDA device; use device=auto or device=cpu")
+    return torch.device("cuda" if name in ("auto", "cuda") and torch.cuda.is_available() else "cpu")
+
+
+def validate(cfg: dict[str, Any]) -> None:
+    """Range checks of the training options, before any data is read."""
+    check_range("input_size", cfg["input_size"], low=32, high=1024, integer=True)
+    check_range("batch_size", cfg["batch_size"], low=1, high=1024, integer=True)
+    check_range("epochs", cfg["epochs"], low=1, integer=True)
+    check_range("lr", cfg["lr"], low=0.0, low_open=True)
+    check_range("patience", cfg["patience"], low=1, integer=True)
+    check_range("save_every_steps", cfg["save_every_steps"], low=1, integer=True)
+    check_range("threads", cfg["threads"], low=1, high=256, integer=True)
+    check_choice("balance", cfg["balance"], ("class_weights", "none"))
+    if cfg["max_steps_per_epoch"] is not None:
+        check_range("max_steps_per_epoch", cfg["max_steps_per_epoch"], low=1, integer=True)
+
+
+def _to_batch(classifier: Classifier, images: np.ndarray, device: torch.device) -> torch.Tensor:
+    return torch.cat([classifier.preprocess(np.ascontiguousarray(image)) for image in images]).to(device)
+
+
+def _load_pretrained(model: torch.nn.Module, path: str) -> None:
+    """ImageNet (or other) B1 weights from a local file; the 2-class head stays freshly initialised."""
+    file = Path(path).expanduser()
+    if not file.is_file():
+        raise ConfigError(f"pretrained={path!r} is not a file; give a local EfficientNet-B1 state dict (explorekit never downloads)")
+    state = torch.load(file, map_location="cpu", weights_only=True)
+    state = {k: v for k, v in state.items() if not k.startswith("classifier.")}
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if unexpected or any(not k.startswith("classifier.") for k in missing):
+        raise ConfigError(f"pretrained={path!r} does not fit EfficientNet-B1 (missing {missing[:3]}, unexpected {unexpected[:3]})")
+
+
+def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device) -> np.ndarray:
+    """P(explored) for every image, in batches, forward only."""
+    module = classifier.module.eval()
+    out = []
+    with torch.inference_mode():
+        for start in range(0, len(images), batch_size):
+            logits = module(_to_batch(classifier, images[start : start + batch_size], device))
+            out.append(torch.softmax(logits.float(), dim=1)[:, 1].cpu().numpy())
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def _loss_and_accuracy(classifier: Classifier, split: SplitData, batch_size: int, device: torch.device,
+                       criterion: torch.nn.Module) -> tuple[float, float, np.ndarray]:
+    p = predict(classifier, split.images, batch_size, device)
+    probs = torch.from_numpy(np.stack([1 - p, p], axis=1)).clamp_min(1e-7)
+    loss = float(criterion(probs.log().to(device), torch.from_numpy(split.labels).to(device)).item())
+    return loss, float(np.mean((p >= 0.5) == (split.labels == 1))), p
+
+
+def _summary(dataset: Path, splits: dict[str, SplitData], rows: list[dict[str, str]]) -> dict[str, Any]:
+    """What the checkpoint records about its data: manifest hash, and per split the image counts and buildings."""
+    summary: dict[str, Any] = {}
+    for name, split in splits.items():
+        buildings = sorted({r["building"] for r in rows if r["split"] == name})
+        kth = [b for b in buildings if b.startswith("kth")]
+        summary[name] = {"images": len(split.labels), **split.counts(), "buildings": len(buildings), "kth_buildings": kth}
+    manifest = dataset / "manifest.csv"
+    return {"dataset": dataset.name, "manifest_sha256": hashlib.sha256(manifest.read_bytes()).hexdigest(), "splits": summary}
+
+
+def _check_split(split: SplitData, dataset: Path) -> None:
+    if len(split.labels) == 0:
+        raise DatasetError(f"data set {dataset} has no {split.name!r} images (see manifest.csv)")
+    missing = [name for name, count in split.counts().items() if count == 0]
+    if missing and split.name == "train":
+        raise DatasetError(f"data set {dataset}: split 'train' has no {missing[0]!r} image; both classes are needed")
+
+
+def train(cfg: dict[str, Any]) -> Path:
+    """Train (or resume) and write the checkpoint ``cfg['checkpoint_out']``; returns its path."""
+    validate(cfg)
+    torch.manual_seed(int(cfg["seed"]))
+    configure_torch_threads(int(cfg["threads"]))
+    # A barely trained B1 in eval mode drives activations into subnormal floats, which are slow on CPU.
+    torch.set_flush_denormal(True)
+    device = resolve_device(str(cfg["device"]))
+    dataset = Path(cfg["dataset_dir"]).expanduser().resolve()
+    out_dir = Path(cfg["output_dir"]).expanduser().resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = read_manifest(dataset)
+    generated = generation_config(dataset)
+    rule = rule_from_mapping(dict(generated.get("labels", {})))
+    size = int(cfg["input_size"])
+    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"))
+              for name in ("train", "val", "test")}
+    for name in ("train", "val"):
+        _check_split(splits[name], dataset)
+    train_split, val_split = splits["train"], splits["val"]
+    render = {"margin_m": float(generated.get("margin_m", 10.0)), "interpolation": str(generated.get("interpolation", "area"))}
+    metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render)
+    model = build_model().to(device)
+    if cfg["pretrained"]:
+        _load_pretrained(model, str(cfg["pretrained"]))
+    classifier = Classifier(module=model, metadata=metadata, weights_sha256="")
+    optimizer = torch.optim.Adam(model.parameters(), lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
+    counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
+    weights = counts.sum() / (2 * counts) if cfg["balance"] == "class_weights" else np.ones(2)
+    criterion = torch.nn.CrossEntropyLoss(weight=torch.tensor(weights, dtype=torch.float32, device=device))
+    batch = int(cfg["batch_size"])
+    steps_per_epoch = math.ceil(len(train_split.labels) / batch)
+    if cfg["max_steps_per_epoch"]:
+        steps_per_epoch = min(steps_per_epoch, int(cfg["max_steps_per_epoch"]))
+    state = _load_resume(out_dir, model, optimizer)
+    tracker = _Tracker(cfg, out_dir, state.get("mlflow_run_id"))
+    from tqdm import tqdm
+
+    epoch, step_in_epoch, global_step = state.get("epoch", 0), state.get("step_in_epoch", 0), state.get("global_step", 0)
+    history, best_loss, bad_epochs = state.get("history", []), state.get("best_loss", math.inf), state.get("bad_epochs", 0)
+    stopped = state.get("stopped", False)
+    while epoch < int(cfg["epochs"]) and not stopped:
+        order = np.random.default_rng([int(cfg["seed"]), epoch]).permutation(len(train_split.labels))
+        model.train()
+        running = state.get("running", [0.0, 0, 0]) if step_in_epoch else [0.0, 0, 0]
+        bar = tqdm(range(step_in_epoch, steps_per_epoch), desc=f"epoch {epoch + 1}/{cfg['epochs']}", unit="step",
+                   disable=not cfg["progress"], initial=step_in_epoch, total=steps_per_epoch)
+        t0 = time.perf_counter()
+        for step in bar:
+            idx = np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
+            images = augment(train_split.images[idx], np.random.default_rng([int(cfg["seed"]), global_step]))
+            targets = torch.from_numpy(train_split.labels[idx]).to(device)
+            logits = model(_to_batch(classifier, images, device))
+            loss = criterion(logits, targets)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            global_step += 1
+            running = [running[0] + float(loss.item()) * len(idx), running[1] + int((logits.argmax(1) == targets).sum()), running[2] + len(idx)]
+            bar.set_postfix(loss=f"{running[0] / running[2]:.3f}", img_s=f"{(step + 1 - step_in_epoch) * batch / (time.perf_counter() - t0):.1f}")
+            if global_step % int(cfg["save_every_steps"]) == 0:
+                _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, step + 1, global_step, history, best_loss, bad_epochs, stopped),
+                                                         "running": running, "mlflow_run_id": tracker.run_id})
+        val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, batch, device, criterion)
+        model.train()
+        record = {"epoch": epoch + 1, "step": global_step, "train_loss": running[0] / max(1, running[2]),
+                  "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss, "val_accuracy": val_acc}
+        history.append(record)
+        tracker.log_epoch(record)
+        print(json.dumps(record), flush=True)
+        if val_loss < best_loss:
+            best_loss, bad_epochs = val_loss, 0
+            torch.save(model.state_dict(), out_dir / BEST_FILE)
+            interim = {"steps": global_step, "epochs": len(history), "history": history, "interim": True,
+                       "val": binary_metrics(val_split.labels, val_p)}
+            _write_checkpoint(cfg, classifier, _summary(dataset, splits, rows), interim)
+        else:
+            bad_epochs += 1
+            stopped = bad_epochs >= int(cfg["patience"])
+        epoch, step_in_epoch = epoch + 1, 0
+        _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, 0, global_step, history, best_loss, bad_epochs, stopped),
+                                                 "mlflow_run_id": tracker.run_id})
+    model.load_state_dict(torch.load(out_dir / BEST_FILE, map_location=device, weights_only=True))
+    return _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device)
+
+
+def _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device) -> Path:  # noqa: PLR0913
+    """Evaluate the best model on val and test, write the checkpoint, then the figures and MLflow."""
+    metrics: dict[str, Any] = {"steps": global_step, "epochs": len(history), "history": history}
+    probabilities = {}
+    for name in ("val", "test"):
+        split = splits[name]
+        if len(split.labels):
+            p = predict(classifier, split.images, int(cfg["batch_size"]), device)
+            probabilities[name] = p
+            metrics[name] = binary_metrics(split.labels, p)
+    target = _write_checkpoint(cfg, classifier, _summary(dataset, splits, rows), metrics)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    figures = [plot_history(history, out_dir / "curves.png")]
+    for name, p in probabilities.items():
+        figures.append(plot_confusion(metrics[name]["confusion"], out_dir / f"{name}_confusion.png", f"{name} (n={len(p)})"))
+        if len(set(splits[name].labels.tolist())) == 2:
+            figures.extend(plot_roc_pr(splits[name].labels, p, out_dir, name))
+    tracker.finish(metrics, figures + [dataset / "manifest.csv", target])
+    print(f"checkpoint: {target}")
+    for name in ("val", "test"):
+        if name in metrics:
+            m = metrics[name]
+            print(f"  {name}: n={m['n']} accuracy={m['accuracy']:.4f} precision={m['precision']:.4f} recall={m['recall']:.4f} "
+                  f"f1={m['f1']:.4f} false_explored_rate={m['false_explored_rate']:.4f}")
+    return target
+
+
+def _write_checkpoint(cfg: dict[str, Any], classifier: Classifier, summary: dict[str, Any], metrics: dict[str, Any]) -> Path:
+    """Write ``classifier``'s current weights (fp16 when configured) as the ``checkpoint_out`` file.
+
+    Called after every improving epoch (``metrics['interim']`` True, validation metrics only) and at
+    the end with the test metrics, so an interrupted run still leaves its best model.
+    """
+    metadata = CheckpointMetadata(
+        input_size=classifier.metadata.input_size,
+        label_rule_version=classifier.metadata.label_rule_version,
+        training_data={**summary, "config": {k: v for k, v in cfg.items() if k != "mlflow"}},
+        metrics=metrics,
+        render=classifier.metadata.render,
+    )
+    model = copy.deepcopy(classifier.module).half() if cfg["fp16_weights"] else classifier.module
+    return save_checkpoint(Path(cfg["checkpoint_out"]).expanduser().resolve(), model, metadata)
+
+
+def _resume_fields(epoch, step_in_epoch, global_step, history, best_loss, bad_epochs, stopped) -> dict[str, Any]:  # noqa: PLR0913
+    return {"epoch": epoch, "step_in_epoch": step_in_epoch, "global_step": global_step, "history": history,
+            "best_loss": best_loss, "bad_epochs": bad_epochs, "stopped": stopped}
+
+
+def _save_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer, fields: dict[str, Any]) -> None:
+    tmp = out_dir / (RESUME_FILE + ".tmp")
+    torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), **fields}, tmp)
+    tmp.replace(out_dir / RESUME_FILE)
+
+
+def _load_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer) -> dict[str, Any]:
+    path = out_dir / RESUME_FILE
+    if not path.is_file():
+        return {}
+    state = torch.load(path, map_location="cpu", weights_only=False)
+    model.load_state_dict(state.pop("model"))
+    optimizer.load_state_dict(state.pop("optimizer"))
+    print(f"resuming from {path}: epoch {state['epoch']}, step {state['global_step']}", flush=True)
+    return state
+
+
+class _Tracker:
+    """MLflow logging that never breaks training: a failure is reported once and logging stops."""
+
+    def __init__(self, cfg: dict[str, Any], out_dir: Path, run_id: str | None) -> None:
+        self.run_id = run_id
+        self.enabled = bool(cfg["mlflow"]["enabled"])
+        if not self.enabled:
+            return
+        try:
+            import mlflow
+
+            uri = cfg["mlflow"]["tracking_uri"] or f"sqlite:///{(Path.cwd() / 'mlflow.db').resolve()}"
+            mlflow.set_tracking_uri(uri)
+            mlflow.set_experiment(cfg["mlflow"]["experiment"])
+            run = mlflow.start_run(run_id=run_id) if run_id else mlflow.start_run(run_name=out_dir.name)
+            self.run_id = run.info.run_id
+            if not run_id:
+                mlflow.log_params({k: v for k, v in cfg.items() if not isinstance(v, dict)})
+        except Exception as error:  # noqa: BLE001 - tracking must never stop training
+            self._fail(error)
+
+    def _fail(self, error: Exception) -> None:
+        print(f"MLflow logging disabled: {type(error).__name__}: {error}", file=sys.stderr)
+        self.enabled = False
+
+    def log_epoch(self, record: dict[str, float]) -> None:
+        if not self.enabled:
+            return
+        try:
+            import mlflow
+
+            mlflow.log_metrics({k: v for k, v in record.items() if k not in ("epoch", "step")}, step=int(record["epoch"]))
+        except Exception as error:  # noqa: BLE001
+            self._fail(error)
+
+    def finish(self, metrics: dict[str, Any], artifacts: list[Path]) -> None:
+        if not self.enabled:
+            return
+        try:
+            import mlflow
+
+            for split in ("val", "test"):
+                if split in metrics:
+                    mlflow.log_metrics({f"{split}_{k}": v for k, v in metrics[split].items() if isinstance(v, float) and math.isfinite(v)})
+            for path in artifacts:
+                mlflow.log_artifact(str(path))
+            mlflow.end_run()
+        except Exception as error:  # noqa: BLE001
+            self._fail(error)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m training.train [--config-name=NAME] [key=value ...]`` (``training/conf/train.yaml``)."""
+    args = sys.argv[1:] if argv is None else argv
+    config_name = "train"
+    if args and args[0].startswith("--config-name="):
+        config_name, args = args[0].split("=", 1)[1], args[1:]
+    train(load_config(config_name, args))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
