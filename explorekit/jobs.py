@@ -53,7 +53,7 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
     """Run (or skip) one job and return its summary; raises only for bad input outside a sweep."""
     from explorekit.cli import INPUT_ERRORS, format_table
     from explorekit.runner import run_episode
-    from explorekit.tracking import MlflowObserver, find_complete_run, git_commit, log_run_folder, resolve_tracking_uri
+    from explorekit.tracking import MlflowObserver, find_complete_run, git_commit, resolve_tracking_uri
 
     raw = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(raw, dict)
@@ -84,11 +84,11 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
         if not job.multirun:
             print(f"explorekit: error: {exc}", file=sys.stderr)
             raise SystemExit(2) from None
-        result = _record_failure(raw, key, job, exc, uri, experiment, tags, log_run_folder)
+        result = _record_failure(raw, key, job, exc, uri, experiment, tags)
     except Exception as exc:  # noqa: BLE001 - a crashed job is recorded, never lost, and the sweep goes on
         if not job.multirun:
             raise
-        result = _record_failure(raw, key, job, exc, uri, experiment, tags, log_run_folder)
+        result = _record_failure(raw, key, job, exc, uri, experiment, tags)
     print(format_table(result))
     print(f"results in {job.output_dir}")
     if result.status == "failed":
@@ -98,7 +98,10 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
     return result.summary()
 
 
-def _record_failure(raw, key, job, exc, uri, experiment, tags, log_run_folder):  # noqa: PLR0913
+def _record_failure(raw, key, job, exc, uri, experiment, tags):  # noqa: PLR0913
+    """Write a failed job's result, then log it when the store answers; returns the result."""
+    from explorekit.tracking import log_run_folder
+
     result = failed_result(raw, f"{type(exc).__name__}: {exc}", traceback.format_exc())
     write_result(result, job.output_dir, [], extra={"config_key": key})
     if uri:

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from explorekit.grid import CellState
+from explorekit.validation import check_range
 
 FREE = np.int8(CellState.FREE)
 OCCUPIED = np.int8(CellState.OCCUPIED)
@@ -38,8 +39,6 @@ class LidarConfig:
     random_phase: bool = True
 
     def __post_init__(self) -> None:
-        from explorekit.validation import check_range
-
         check_range("simulator.lidar.range_m", self.range_m, low=0.0, low_open=True)
         check_range("simulator.lidar.fov_deg", self.fov_deg, low=0.0, high=360.0, low_open=True)
         check_range("simulator.lidar.beams", self.beams, low=1, integer=True)
