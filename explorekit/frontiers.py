@@ -39,6 +39,8 @@ def frontier_mask(known: OccupancyGrid) -> np.ndarray:
 def detect_frontiers(known: OccupancyGrid, min_size_cells: int = 1) -> list[Frontier]:
     """8-connected frontier chains of at least ``min_size_cells`` cells, in row-major order of their first cell.
 
+    This is the full recomputation; the runner keeps the same chains current with ``map_index.MapIndex``.
+
     The centroid is the chain cell nearest to the chain's mean; ``snap_to_reachable`` then moves it to
     a cell the robot can reach.
     """
@@ -51,8 +53,9 @@ def detect_frontiers(known: OccupancyGrid, min_size_cells: int = 1) -> list[Fron
     order = np.argsort(ids, kind="stable")
     rows, cols, ids = rows[order], cols[order], ids[order]
     bounds = np.searchsorted(ids, np.arange(1, count + 1))
+    first_cells = rows[bounds[:-1]].astype(np.int64) * mask.shape[1] + cols[bounds[:-1]]
     frontiers: list[Frontier] = []
-    for k in range(count - 1):
+    for k in np.argsort(first_cells, kind="stable"):
         lo, hi = bounds[k], bounds[k + 1]
         if hi - lo < min_size_cells:
             continue

@@ -2,13 +2,12 @@
 
 The passable cells come from ``maps.traversable_mask`` (free, clear of walls by the robot
 radius). One Dijkstra search per decision gives the distance from the robot to every reachable cell
-(8-connected, diagonal steps cost √2 cells and may not cut corners). Paths follow the distance
-field back from the goal.
+(8-connected, diagonal steps cost √2 cells and may not cut corners), with Dial's buckets instead of a
+heap. Paths follow the distance field back from the goal.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numba
@@ -25,29 +24,68 @@ class PlanningError(RuntimeError):
 
 
 @numba.njit(cache=True, nogil=True)
-def _dijkstra(passable, start_r, start_c, neighbours, costs):  # pragma: no cover - compiled
+def _push(buckets, sizes, which, node):  # pragma: no cover - compiled
+    if sizes[which] == buckets[which].shape[0]:
+        grown = np.empty(2 * buckets[which].shape[0], dtype=np.int32)
+        grown[: sizes[which]] = buckets[which][: sizes[which]]
+        buckets[which] = grown
+    buckets[which][sizes[which]] = node
+    sizes[which] += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def _bucket_dijkstra(passable, start_r, start_c):  # pragma: no cover - compiled
+    # Dial's buckets of width 1, the smallest step cost: a cell settled from bucket k relaxes its
+    # neighbours into bucket k+1 or k+2 (steps cost 1 or √2), so no cell of bucket k can improve
+    # another of the same bucket and each bucket may be scanned in any order. Exact Dijkstra
+    # distances, no heap, three rotating buckets.
     height, width = passable.shape
-    dist = np.full((height, width), np.inf, dtype=np.float64)
-    dist[start_r, start_c] = 0.0
-    heap = [(0.0, start_r * width + start_c)]
-    while heap:
-        d, index = heapq.heappop(heap)
-        r = index // width
-        c = index - r * width
-        if d > dist[r, c]:
-            continue
-        for k in range(8):
-            nr = r + neighbours[k, 0]
-            nc = c + neighbours[k, 1]
-            if nr < 0 or nr >= height or nc < 0 or nc >= width or not passable[nr, nc]:
+    pw = width + 2
+    grid = np.zeros((height + 2) * pw, dtype=np.bool_)
+    for r in range(height):
+        for c in range(width):
+            grid[(r + 1) * pw + c + 1] = passable[r, c]
+    dist = np.full((height + 2) * pw, np.inf)
+    settled = np.zeros((height + 2) * pw, dtype=np.bool_)
+    steps = np.array([-pw, pw, -1, 1, -pw - 1, -pw + 1, pw - 1, pw + 1])
+    sides_a = np.array([0, 0, 0, 0, -pw, -pw, pw, pw])
+    sides_b = np.array([0, 0, 0, 0, -1, 1, -1, 1])
+    costs = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
+    buckets = [np.empty(1024, dtype=np.int32) for _ in range(3)]
+    sizes = np.zeros(3, dtype=np.int64)
+    source = (start_r + 1) * pw + start_c + 1
+    dist[source] = 0.0
+    _push(buckets, sizes, 0, source)
+    level = 0
+    pending = 1
+    while pending:
+        which = level % 3
+        i = 0
+        while i < sizes[which]:
+            node = buckets[which][i]
+            i += 1
+            if settled[node] or int(dist[node]) != level:
                 continue
-            if k >= 4 and not (passable[r + neighbours[k, 0], c] and passable[r, c + neighbours[k, 1]]):
-                continue
-            nd = d + costs[k]
-            if nd < dist[nr, nc]:
-                dist[nr, nc] = nd
-                heapq.heappush(heap, (nd, nr * width + nc))
-    return dist
+            settled[node] = True
+            d = dist[node]
+            for k in range(8):
+                nb = node + steps[k]
+                if not grid[nb] or settled[nb]:
+                    continue
+                if k >= 4 and not (grid[node + sides_a[k]] and grid[node + sides_b[k]]):
+                    continue
+                nd = d + costs[k]
+                if nd < dist[nb]:
+                    dist[nb] = nd
+                    _push(buckets, sizes, int(nd) % 3, nb)
+        pending = sizes[(level + 1) % 3] + sizes[(level + 2) % 3]
+        sizes[which] = 0
+        level += 1
+    out = np.empty((height, width))
+    for r in range(height):
+        for c in range(width):
+            out[r, c] = dist[(r + 1) * pw + c + 1]
+    return out
 
 
 def distance_field(passable: np.ndarray, start: tuple[int, int], resolution_m: float) -> np.ndarray:
@@ -59,7 +97,7 @@ def distance_field(passable: np.ndarray, start: tuple[int, int], resolution_m: f
     r, c = start
     if not (0 <= r < height and 0 <= c < width):
         raise PlanningError(f"start cell {start} is outside the grid {passable.shape}")
-    return _dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c, _NEIGHBOURS, _COSTS) * resolution_m
+    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c) * resolution_m
 
 
 @numba.njit(cache=True, nogil=True)

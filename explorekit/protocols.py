@@ -91,7 +91,11 @@ class Observation:
 
 @dataclass(frozen=True)
 class ScanEvent:
-    """One integrated scan: the clock, the pose, the live known grid and the window it may have changed."""
+    """One integrated scan: the clock, the pose, the live known grid and the window it may have changed.
+
+    The runner's incremental frontier and traversability updates (``map_index``) rely on it: a simulator
+    changes known cells only inside ``window``, and keeps updating the same ``known`` grid in place.
+    """
 
     time_s: float
     distance_m: float

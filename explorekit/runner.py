@@ -19,10 +19,11 @@ import numpy as np
 from omegaconf import DictConfig
 
 from explorekit.config import RunSpec, resolve
-from explorekit.frontiers import Frontier, detect_frontiers, snap_to_reachable
+from explorekit.frontiers import Frontier, snap_to_reachable
 from explorekit.grid import CellState, OccupancyGrid, Pose2D
 from explorekit.map_image import save_final_map
-from explorekit.maps import GroundTruthMap, default_start, reachable_area, traversable_mask, validate_start
+from explorekit.maps import GroundTruthMap, default_start, reachable_area, validate_start
+from explorekit.map_index import MapIndex
 from explorekit.metrics import CurveRecorder
 from explorekit.planning import distance_field, extract_path
 from explorekit.plugins import Registry, default_registry
@@ -197,7 +198,11 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     recorder = CurveRecorder()
     trajectory: list[tuple[float, float]] = []
 
+    index: MapIndex | None = None
+
     def on_scan(event: Any) -> None:
+        if index is not None:
+            index.mark(event.window)
         cov = tracker.update(event.known.data[event.window] == CellState.FREE, event.window)
         recorder.record(event.time_s, event.distance_m, cov)
         trajectory.append((event.pose.x, event.pose.y))
@@ -220,17 +225,21 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     known_cells, stale = -1, 0
     last_overlay: tuple[Any, ...] | None = None
     obs = sim.reset(seed=spec.seed, start=start, on_scan=on_scan)
+    index = MapIndex(obs.known, sim.robot_radius_m)
     decision = 0
     try:
         while status == "running":
             t = time.perf_counter()
             known = obs.known
             robot_cell = known.world_to_cell(obs.pose.x, obs.pose.y)
-            clear = traversable_mask(known, sim.robot_radius_m)
+            if known is not index.known:
+                index = MapIndex(known, sim.robot_radius_m)
+            index.refresh()
+            clear = index.clear
             passable = _with_footprint(clear, known, robot_cell, sim.robot_radius_m)
             timings["inflate"] += time.perf_counter() - t
             t = time.perf_counter()
-            raw_frontiers = detect_frontiers(known, min_cells)
+            raw_frontiers = index.frontiers(min_cells)
             timings["frontiers"] += time.perf_counter() - t
             t = time.perf_counter()
             distances = distance_field(passable, robot_cell, res)

@@ -78,3 +78,18 @@ def test_unreachable_goal_and_start_outside_grid_are_errors():
         extract_path(dist, (0, 4), 0.1)
     with pytest.raises(PlanningError, match="outside the grid"):
         distance_field(passable, (9, 9), 0.1)
+
+
+def test_bucket_search_equals_the_heap_dijkstra_on_the_largest_bundled_map():
+    from benchmarks.baselines import heap_dijkstra
+    from explorekit.maps import default_start, load_map_server, traversable_mask
+    from explorekit_maps.sources import bundled_maps
+
+    gt = load_map_server(bundled_maps()["kth_50015847"])
+    passable = traversable_mask(gt.grid, 0.2)
+    start = default_start(gt, 0.2)
+    cell = gt.grid.world_to_cell(start.x, start.y)
+    got = distance_field(passable, cell, 1.0)
+    expected = heap_dijkstra(passable, *cell)
+    assert np.isfinite(got).sum() > 1_000_000
+    assert np.array_equal(got, expected)
