@@ -39,5 +39,7 @@ hydra:
   callbacks:
     tracking:
       _target_: explorekit.tracking.PrepareTracking
+    progress:
+      _target_: explorekit.sweep_progress.SweepSummary
   job:
     chdir: false

@@ -18,6 +18,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from explorekit import sweep_progress
 from explorekit.results import RESULT_FILE, failed_result, write_result
 
 IGNORED_FOR_KEY = ("output_dir", "tracking", "runner")
@@ -33,6 +34,12 @@ class JobContext:
     job_num: int
     sweep_id: str
     overrides: tuple[str, ...]
+
+    @property
+    def sweep_dir(self) -> Path:
+        """The sweep's folder (absolute), where the job-state files live."""
+        path = Path(self.sweep_id)
+        return path if path.is_absolute() else self.launch_dir / path
 
 
 def config_key(raw: dict[str, Any]) -> str:
@@ -50,7 +57,26 @@ def _complete_on_disk(output_dir: Path, key: str) -> bool:
 
 
 def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()) -> dict[str, Any]:
-    """Run (or skip) one job and return its summary; raises only for bad input outside a sweep."""
+    """Run (or skip) one job and return its summary; raises only for bad input outside a sweep.
+
+    In a sweep the job's state goes to ``sweep_progress`` and the sweep's counts are printed when it
+    starts and ends.
+    """
+    if not job.multirun:
+        return _run(cfg, job, observers)
+    sweep_progress.record(job.sweep_dir, job.job_num, "running")
+    print(f"[job {job.job_num}] started; {sweep_progress.progress_line(job.sweep_dir)}", flush=True)
+    state = "failed"
+    try:
+        summary = _run(cfg, job, observers)
+        state = {"skipped": "skipped", "failed": "failed"}.get(str(summary.get("status")), "done")
+        return summary
+    finally:
+        sweep_progress.record(job.sweep_dir, job.job_num, state)
+        print(f"[job {job.job_num}] {state}; {sweep_progress.progress_line(job.sweep_dir)}", flush=True)
+
+
+def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dict[str, Any]:
     from explorekit.cli import INPUT_ERRORS, format_table
     from explorekit.runner import run_episode
     from explorekit.tracking import MlflowObserver, find_complete_run, git_commit, resolve_tracking_uri

@@ -24,8 +24,10 @@ def cli(cwd, *args, check=True):
 def smoke(tmp_path_factory):
     """`explorekit run -m +experiment=smoke` (joblib launcher), then `explorekit report`."""
     root = tmp_path_factory.mktemp("smoke")
-    cli(root, "run", "-m", "+experiment=smoke", f"hydra.sweep.dir={root / 'sweep'}")
+    run = cli(root, "run", "-m", "+experiment=smoke", f"hydra.sweep.dir={root / 'sweep'}")
     report = cli(root, "report", "--experiment", "smoke", "--out", str(root / "report"))
+    assert f"sweep {root / 'sweep'}: 4 done, 0 running, 0 failed, 0 skipped" in run.stdout
+    assert run.stdout.count("[job ") == 8  # each job reports the sweep's counts when it starts and when it ends
     return root, report
 
 
@@ -52,6 +54,7 @@ def test_rerunning_a_sweep_skips_complete_jobs(smoke):
     root, _ = smoke
     again = cli(root, "run", "-m", "+experiment=smoke", f"hydra.sweep.dir={root / 'again'}")
     assert again.stdout.count("skipped: a complete result exists") == 4
+    assert f"sweep {root / 'again'}: 0 done, 0 running, 0 failed, 4 skipped" in again.stdout
     rows = load_runs(f"sqlite:///{root}/mlflow.db", "smoke")
     assert len(rows) == 4  # no duplicates; the report run is not an episode
 
@@ -69,6 +72,7 @@ def test_a_crashing_job_is_recorded_failed_and_the_sweep_goes_on(tmp_path):
     assert statuses[7.0]["status"] == "failed"
     assert "strategy.alpha=7.0 is outside the allowed range" in statuses[7.0]["reason"]
     assert "Traceback" in statuses[7.0]["error"]
+    assert f"sweep {tmp_path / 's'}: 1 done, 0 running, 1 failed, 0 skipped" in proc.stdout
     report = cli(tmp_path, "report", "--experiment", "crash", "--out", str(tmp_path / "r"))
     assert "Failed jobs (1)" in report.stdout
 

@@ -3,17 +3,23 @@
 The KTH plans are split by building and never share a split. Floors of one building (``PLAN1``/``PLAN2``
 of 50010535) and plans with consecutive ids and the same outline (50015847/50015848) stay together.
 The held-out test buildings are never used for training or model selection.
+
+The KTH plans of the train and val splits are large (up to 88 × 265 m), far larger than the held-out
+ones. Besides whole-plan episodes, a split can run episodes on *tiles* of its own KTH plans: windows
+of the plan closed by a wall frame, about the size of the test buildings. They carry the drawing style
+of the real plans into training without ever touching a held-out building.
 """
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from explorekit.grid import Pose2D
+from explorekit.grid import CellState, OccupancyGrid, Pose2D
 from explorekit.maps import GroundTruthMap, clearance_m, default_start, load_map_server, reachable_area, traversable_mask
 from explorekit_maps.procedural import ProceduralConfig, generate_plan, rotate_map, save_with_rooms
 from explorekit_maps.sources import bundled_maps
@@ -32,14 +38,18 @@ class Building:
 
     building_id: str
     split: str
-    kind: str  # "kth" or "procedural"
+    kind: str  # "kth", "kth_tile" or "procedural"
     seed: int = 0
     rotation_deg: float = 0.0
+    source: str = ""  # kth_tile: the bundled plan it is cut from
+    window: tuple[int, int, int, int] = (0, 0, 0, 0)  # kth_tile: row, col, height, width in cells
 
     def load(self, procedural: dict) -> GroundTruthMap:
         """The ground truth of this building (procedural options from the generation config)."""
         if self.kind == "kth":
             gt = load_map_server(bundled_maps()[self.building_id], self.building_id)
+        elif self.kind == "kth_tile":
+            gt = crop_map(load_map_server(bundled_maps()[self.source], self.source), self.window, self.building_id)
         else:
             gt = generate_plan(ProceduralConfig(seed=self.seed, **procedural))
         return rotate_map(gt, self.rotation_deg, self.building_id) if self.rotation_deg else gt
@@ -50,6 +60,47 @@ class Building:
         if not yaml_path.exists():
             save_with_rooms(self.load(procedural), yaml_path.parent, self.building_id)
         return yaml_path
+
+
+def crop_map(gt: GroundTruthMap, window: tuple[int, int, int, int], map_id: str) -> GroundTruthMap:
+    """The ``(row, col, height, width)`` window of ``gt``, with its one-cell frame made a wall.
+
+    The frame closes the corridors that the cut opens, so the tile is a closed building of its own.
+    """
+    row, col, height, width = window
+    data = gt.grid.data[row : row + height, col : col + width].copy()
+    data[[0, -1], :] = CellState.OCCUPIED
+    data[:, [0, -1]] = CellState.OCCUPIED
+    rooms = None
+    if gt.rooms is not None:
+        rooms = np.where(data == CellState.OCCUPIED, 0, gt.rooms[row : row + height, col : col + width]).astype(np.uint8)
+    return GroundTruthMap(map_id, OccupancyGrid(data, gt.grid.resolution_m), rooms, gt.source)
+
+
+def tile_windows(shape: tuple[int, int], size: int, stride: int) -> list[tuple[int, int, int, int]]:
+    """Windows of at most ``size`` cells a side, spread evenly over a plan of ``shape``, about ``stride`` apart."""
+    def starts(length: int) -> list[int]:
+        if length <= size:
+            return [0]
+        count = max(1, round((length - size) / stride) + 1)
+        return [round(i * (length - size) / max(1, count - 1)) for i in range(count)] if count > 1 else [(length - size) // 2]
+
+    height, width = min(shape[0], size), min(shape[1], size)
+    return [(r, c, height, width) for r in starts(shape[0]) for c in starts(shape[1])]
+
+
+def kth_tiles(split: str, kth_ids: list[str], size: int, stride: int, rotated_fraction: float) -> list[Building]:
+    """The tiles of a split's KTH plans (``<plan>__tile<k>``); a seed-derived share is turned by a random angle."""
+    out = []
+    plans = bundled_maps()
+    for plan in kth_ids:
+        image = cv2.imread(str(plans[plan].with_suffix(".png")), cv2.IMREAD_GRAYSCALE)
+        for k, window in enumerate(tile_windows(image.shape, size, stride)):
+            building_id = f"{plan}__tile{k}"
+            rng = np.random.default_rng([zlib.crc32(building_id.encode()), 7])
+            angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
+            out.append(Building(building_id, split, "kth_tile", rotation_deg=round(angle, 1), source=plan, window=window))
+    return out
 
 
 def outside_fraction(gt: GroundTruthMap, robot_radius_m: float) -> float:
@@ -78,13 +129,16 @@ def check_splits(kth: dict[str, list[str]]) -> None:
             seen[building] = split
 
 
-def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: float) -> list[Building]:
-    """The procedural and KTH buildings of one split, from its config section.
+def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: float, tiles: dict | None = None) -> list[Building]:
+    """The procedural, KTH and KTH-tile buildings of one split, from its config section.
 
-    Procedural seeds are ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never
+    Tiles (``tiles``: ``size_cells``, ``stride_cells``) are cut from the split's own KTH plans when
+    its ``kth_tile_runs`` is positive. Procedural seeds are ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never
     share a seed; a deterministic ``rotated_fraction`` of them is turned by a seed-derived angle.
     """
     out = [Building(b, split, "kth") for b in section.get("kth", [])]
+    if tiles and int(section.get("kth_tile_runs", 0)) > 0:
+        out += kth_tiles(split, list(section.get("kth", [])), int(tiles["size_cells"]), int(tiles["stride_cells"]), rotated_fraction)
     start = int(section.get("seed_start", 0)) + seed_offset
     for seed in range(start, start + int(section.get("procedural", 0))):
         rng = np.random.default_rng([seed, 7])

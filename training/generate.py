@@ -96,8 +96,8 @@ def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
         if split not in splits:
             continue
         section = splits[split]
-        for building in buildings_of(split, section, offset * 1_000_000, float(cfg["rotated_fraction"])):
-            runs = int(section["kth_runs"] if building.kind == "kth" else section["procedural_runs"])
+        for building in buildings_of(split, section, offset * 1_000_000, float(cfg["rotated_fraction"]), cfg.get("kth_tiles")):
+            runs = int(section[f"{building.kind}_runs"])
             for run in range(runs):
                 rng = np.random.default_rng([zlib.crc32(building.building_id.encode()), run])
                 lidar = {

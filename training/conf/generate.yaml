@@ -28,6 +28,9 @@ procedural:               # options of the procedural map source (conf/map/proce
   min_side_m: 20.0
   max_side_m: 45.0
   window_probability: 0.15
+kth_tiles:                # windows of a split's own KTH plans, about the size of the held-out buildings
+  size_cells: 800
+  stride_cells: 700
 splits:
   train:
     procedural: 110
@@ -35,15 +38,18 @@ splits:
     seed_start: 0
     kth: [kth_50010535_PLAN1, kth_50010535_PLAN2, kth_50015847, kth_50015848]
     kth_runs: 1
+    kth_tile_runs: 2
   val:
     procedural: 16
     procedural_runs: 1
     seed_start: 0
     kth: [kth_50037764_PLAN1]
     kth_runs: 2
+    kth_tile_runs: 1
   test:
     procedural: 0
     procedural_runs: 1
     seed_start: 0
     kth: [kth_50052751, kth_50052752, kth_50052754, kth_50052748, kth_50052750]
     kth_runs: 3
+    kth_tile_runs: 0

@@ -20,15 +20,18 @@ splits:
     seed_start: 0
     kth: [kth_50052751]
     kth_runs: 1
+    kth_tile_runs: 0
   val:
     procedural: 1
     procedural_runs: 1
     seed_start: 0
     kth: []
     kth_runs: 1
+    kth_tile_runs: 0
   test:
     procedural: 0
     procedural_runs: 1
     seed_start: 0
     kth: []
     kth_runs: 1
+    kth_tile_runs: 0
