@@ -154,9 +154,21 @@ def test_every_k_recomputes_on_every_kth_call_only(checkpoint, grids) -> None:
     assert maps[3] is not maps[0] and maps[3].grid_digest == grid_digest(grids[1])
 
 
+def test_recompute_fraction_reuses_the_map_until_enough_of_it_changed(checkpoint, grids) -> None:
+    eager = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, recompute_fraction=0.05))
+    lazy = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, recompute_fraction=0.9))
+    first, kept = eager.compute(grids[0]), lazy.compute(grids[0])
+    assert eager.compute(grids[0]) is first and eager.changed_fraction(grids[0]) == 0.0
+    assert 0.05 < eager.changed_fraction(grids[1]) < 0.9
+    fresh = eager.compute(grids[1])
+    assert fresh is not first and fresh.grid_digest == grid_digest(grids[1])
+    assert lazy.compute(grids[1]) is kept
+
+
 @pytest.mark.parametrize(
     ("cls", "options", "message"),
     [
+        (GradCamSaliency, {"recompute_fraction": 2.0}, r"saliency\.recompute_fraction=2\.0 is outside"),
         (GradCamSaliency, {"theta": 1.5}, r"saliency\.theta=1\.5 is outside"),
         (GradCamSaliency, {"threshold": -0.1}, r"saliency\.threshold=-0\.1 is outside"),
         (GradCamSaliency, {"every_k": 0}, r"saliency\.every_k=0 is outside"),

@@ -4,5 +4,6 @@ checkpoint: null
 theta: 0.1
 threshold: 0.5
 every_k: 1
+recompute_fraction: 0.0   # recompute only when more than this share of known cells changed (0: every decision, the paper)
 image_size: null
 target_layer: features.-1

@@ -15,7 +15,9 @@ import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from explorekit.grid import OccupancyGrid
+import numpy as np
+
+from explorekit.grid import CellState, OccupancyGrid
 from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest, render_grid
 from explorekit.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import check_range
@@ -32,20 +34,24 @@ class ClassifierConfig:
     ``checkpoint``: the checkpoint file (``None`` → ``explorekit.model.DEFAULT_CHECKPOINT``).
     ``theta``: the saliency-area threshold θ. ``threshold``: P(explored) at or above which the map
     counts as explored and the last not-explored saliency is reused. ``every_k``: recompute on
-    every k-th call only, returning the previous map in between. ``image_size``: the rendered
-    image side (``None`` → the checkpoint's input size).
+    every k-th call only, returning the previous map in between. ``recompute_fraction``: recompute
+    only when more than this fraction of the known cells changed since the last computation (0, the
+    default and the paper's semantics: every call). ``image_size``: the rendered image side
+    (``None`` → the checkpoint's input size).
     """
 
     checkpoint: str | None = None
     theta: float = 0.1
     threshold: float = 0.5
     every_k: int = 1
+    recompute_fraction: float = 0.0
     image_size: int | None = None
 
     def __post_init__(self) -> None:
         check_range("saliency.theta", self.theta, low=0.0, high=1.0)
         check_range("saliency.threshold", self.threshold, low=0.0, high=1.0)
         check_range("saliency.every_k", self.every_k, low=1, integer=True)
+        check_range("saliency.recompute_fraction", self.recompute_fraction, low=0.0, high=1.0)
         if self.image_size is not None:
             check_range("saliency.image_size", self.image_size, low=32, high=4096, integer=True)
 
@@ -70,6 +76,7 @@ class ClassifierSaliencyBase:
         self._calls = 0
         self._last: SaliencyMap | None = None
         self._last_not_explored: "ClassifierSaliencyMap | None" = None
+        self._reference: np.ndarray | None = None
 
     def _cam(self, rendered: RenderedMap) -> "CamResult":
         raise NotImplementedError
@@ -81,11 +88,27 @@ class ClassifierSaliencyBase:
         return render_grid(known, self.image_size, float(options["margin_m"]), options["interpolation"])
 
     def compute(self, known: OccupancyGrid) -> SaliencyMap | None:
-        """The saliency of ``known``, recomputed on every k-th call (the previous map in between)."""
+        """The saliency of ``known``, recomputed on every k-th call that finds the map changed enough."""
         call, self._calls = self._calls, self._calls + 1
-        if self._last is None or call % self.config.every_k == 0:
+        if self._last is None or (call % self.config.every_k == 0 and self._changed_enough(known)):
             self._last = self._fresh(known)
+            if self.config.recompute_fraction > 0:
+                self._reference = known.data.copy()
         return self._last
+
+    def changed_fraction(self, known: OccupancyGrid) -> float:
+        """The share of known cells (then or now, whichever are more) whose state differs since the last computation.
+
+        1 when there was no computation yet, or the grid changed shape.
+        """
+        reference = self._reference
+        if reference is None or reference.shape != known.shape:
+            return 1.0
+        cells = max(int(np.count_nonzero(reference != CellState.UNKNOWN)), int(np.count_nonzero(known.data != CellState.UNKNOWN)), 1)
+        return float(np.count_nonzero(known.data != reference)) / cells
+
+    def _changed_enough(self, known: OccupancyGrid) -> bool:
+        return self.config.recompute_fraction == 0 or self.changed_fraction(known) > self.config.recompute_fraction
 
     def _fresh(self, known: OccupancyGrid) -> SaliencyMap:
         """The not-explored saliency of ``known``, or the last one once the classifier says explored."""
