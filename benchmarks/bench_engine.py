@@ -1,7 +1,11 @@
-"""Engine speed: one scan, one frontier detection, one distance field, and a whole NF episode.
+"""Engine speed: each component against its straightforward reference, and whole episodes.
 
 The component timings use a mid-exploration map of kth_50052750 (the known grid after an NF run
-reached 50 % coverage), so they measure what a decision really costs.
+reached 50 % coverage), so they measure what a decision really costs. References, in the same run
+on the same input: a per-beam numpy ray march (``baselines.numpy_ray_march``), the binary-heap
+Dijkstra (``baselines.heap_dijkstra``) and the full-grid frontier detection and inflation that
+``map_index.MapIndex`` replaces. Whole episodes: NF (3 seeds), and NF+S(−2) with Grad-CAM saliency
+at every decision (the largest map's profile is in ``bench_scaling``).
 """
 
 from __future__ import annotations
@@ -18,9 +22,12 @@ from explorekit.config import compose
 from explorekit.frontiers import detect_frontiers
 from explorekit.grid import OccupancyGrid
 from explorekit.maps import traversable_mask
+from explorekit.map_index import MapIndex
 from explorekit.planning import distance_field
 from explorekit.runner import run_episode
 from explorekit.sensing import LidarConfig, cast_rays, integrate_scan, simulate_scan
+
+from benchmarks.baselines import heap_dijkstra, numpy_ray_march
 
 MAP = "kth_50052750"
 
@@ -95,21 +102,42 @@ def measure() -> dict[str, Any]:
             integrate_scan(scratch, position[0], position[1], angles, ranges, hits, valid, cells)
 
         passable = traversable_mask(known, 0.2)
+        index = MapIndex(known, 0.2)
+        row, col = position
+        everything = (slice(0, known.shape[0]), slice(0, known.shape[1]))
+
+        def incremental_decision() -> None:
+            index.mark((slice(max(0, cell[0] - 101), cell[0] + 102), slice(max(0, cell[1] - 101), cell[1] + 102)))
+            index.refresh()
+            index.frontiers(5)
+
         results: dict[str, Any] = {
-            "raycast_360_ms": median_ms(lambda: cast_rays(occupied, position[0], position[1], angles, 100.0), 500),
+            "raycast_360_ms": median_ms(lambda: cast_rays(occupied, row, col, angles, 100.0), 500),
+            "raycast_360_numpy_reference_ms": median_ms(lambda: numpy_ray_march(occupied, row, col, angles, 100.0), 50),
             "scan_and_update_ms": median_ms(scan, 500),
             "frontier_detection_ms": median_ms(lambda: detect_frontiers(known, 5), 50),
             "inflation_ms": median_ms(lambda: traversable_mask(known, 0.2), 50),
+            "incremental_masks_and_chains_one_scan_window_ms": median_ms(incremental_decision, 50),
+            "full_recomputation_ms": median_ms(lambda: (index.mark(everything), index.refresh(), index.frontiers(5)), 20),
             "distance_field_ms": median_ms(lambda: distance_field(passable, cell, 0.1), 30),
+            "distance_field_heap_reference_ms": median_ms(lambda: heap_dijkstra(passable, *cell), 10),
             "snapshot_known_cells": int(np.count_nonzero(known.data != -1)),
         }
+        results["raycast_speedup_vs_numpy"] = results["raycast_360_numpy_reference_ms"] / results["raycast_360_ms"]
+        results["distance_field_speedup_vs_heap"] = results["distance_field_heap_reference_ms"] / results["distance_field_ms"]
         episodes = []
         for seed in (0, 1, 2):
             cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", f"seed={seed}"])
             result = run_episode(cfg, Path(tmp) / f"nf{seed}")
-            episodes.append({"seed": seed, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
-                             "speedup": result.sim_time_s / result.wall_time_s, "decisions": result.decisions,
-                             "status": result.status, "timings_s": result.timings_s})
+            episodes.append(_episode_row(result))
         results["nf_episodes"] = episodes
         results["nf_real_time_factor_median"] = statistics.median(e["speedup"] for e in episodes)
+        cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam"])
+        results["nf_s_minus2_gradcam"] = _episode_row(run_episode(cfg, Path(tmp) / "nf_s_minus2"))
     return results
+
+
+def _episode_row(result: Any) -> dict[str, Any]:
+    return {"seed": result.seed, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
+            "speedup": result.sim_time_s / result.wall_time_s, "decisions": result.decisions,
+            "status": result.status, "timings_s": result.timings_s, "peak_rss_mb": result.peak_rss_mb}

@@ -18,12 +18,38 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     if engine:
         out += [
             ("NF episode on kth_50052750, simulated s per wall s (median of 3 seeds, 1 core)",
-             f"{engine['nf_real_time_factor_median']:.0f}×", "≥ 200×"),
-            ("one 360-beam 10 m ray cast", f"{engine['raycast_360_ms']:.3f} ms", ""),
+             f"{engine['nf_real_time_factor_median']:.0f}×", "≥ 1000×"),
+        ]
+        if "nf_s_minus2_gradcam" in engine:
+            out.append(("NF+S(−2) episode on kth_50052750, Grad-CAM at every decision (shipped checkpoint)",
+                        f"{engine['nf_s_minus2_gradcam']['speedup']:.0f}×", "≥ 100×"))
+        out.append(("one 360-beam 10 m ray cast", f"{engine['raycast_360_ms']:.3f} ms", "≤ 0.3 ms"))
+        if "raycast_360_numpy_reference_ms" in engine:
+            out.append(("the same cast, per-beam numpy ray march (reference)", f"{engine['raycast_360_numpy_reference_ms']:.2f} ms",
+                        f"≥ 5× slower ({engine['raycast_speedup_vs_numpy']:.0f}× measured)"))
+        out += [
             ("one scan: ray cast + noise + occupancy update", f"{engine['scan_and_update_ms']:.3f} ms", ""),
-            ("one frontier detection (half-explored kth_50052750)", f"{engine['frontier_detection_ms']:.2f} ms", ""),
-            ("one inflation of the known grid", f"{engine['inflation_ms']:.2f} ms", ""),
-            ("one distance field (Dijkstra, half-explored kth_50052750)", f"{engine['distance_field_ms']:.2f} ms", ""),
+            ("full frontier detection (half-explored kth_50052750)", f"{engine['frontier_detection_ms']:.2f} ms", ""),
+            ("full inflation of the known grid", f"{engine['inflation_ms']:.2f} ms", ""),
+        ]
+        if "incremental_masks_and_chains_one_scan_window_ms" in engine:
+            out.append(("incremental masks + chains after one scan window (same map)",
+                        f"{engine['incremental_masks_and_chains_one_scan_window_ms']:.2f} ms", ""))
+        out.append(("one distance field (Dial's buckets, half-explored kth_50052750)", f"{engine['distance_field_ms']:.2f} ms", ""))
+        if "distance_field_heap_reference_ms" in engine:
+            out.append(("the same, binary-heap Dijkstra (reference)", f"{engine['distance_field_heap_reference_ms']:.2f} ms",
+                        f"{engine['distance_field_speedup_vs_heap']:.1f}× slower"))
+    scaling = report.get("bench_scaling")
+    if scaling:
+        largest = max(scaling["episodes"], key=lambda m: m["reachable_cells"])
+        ms = largest["ms_per_decision"]
+        out += [
+            (f"frontier chains + incremental mask updates per decision, largest map ({largest['map']}, "
+             f"{largest['shape'][0]}×{largest['shape'][1]})", f"{ms['frontiers'] + ms['inflate']:.2f} ms", "≤ 5 ms"),
+            (f"distance field per decision, largest map", f"{ms['distance']:.1f} ms", "≤ 100 ms"),
+            ("peak memory of one episode process (largest map, Grad-CAM)", f"{largest['peak_rss_mb']:.0f} MB", "≤ 1.5 GB"),
+            ("fitted exponent of cost per decision vs reachable cells",
+             ", ".join(f"{k} {v:.2f}" for k, v in scaling["exponents"].items() if v is not None), "≤ 1"),
         ]
     saliency = report.get("bench_saliency")
     if saliency:
@@ -31,8 +57,8 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
         out += [
             ("saliency map 500×500, pytorch-grad-cam Grad-CAM", f"{ms['pytorch_grad_cam_gradcam']:.0f} ms", ""),
             ("saliency map 500×500, pytorch-grad-cam Grad-CAM++", f"{ms['pytorch_grad_cam_gradcam_pp']:.0f} ms", ""),
-            ("saliency map 500×500, forward-only fast path", f"{ms['fast_path_gradcam']:.0f} ms",
-             f"≥ 3× faster ({saliency['speedup_fast_vs_gradcam']:.1f}× measured)"),
+            ("saliency map 500×500, forward-only fast path (the default)", f"{ms['fast_path_gradcam']:.0f} ms",
+             f"≤ 200 ms ({saliency['speedup_fast_vs_gradcam']:.1f}× the library)"),
         ]
     return out
 

@@ -64,6 +64,8 @@ class RunResult:
     trajectory: np.ndarray
     saliency_values: list[float] = field(default_factory=list)
     error: str | None = None
+    peak_rss_mb: float = 0.0  # the process's peak resident memory so far (a sweep worker's, across its jobs)
+    reachable_m2: float = 0.0  # the area that coverage is measured against
 
     @property
     def final_coverage(self) -> float:
@@ -88,6 +90,8 @@ class RunResult:
             "unreachable_skipped": self.unreachable_skipped,
             "blacklisted": self.blacklisted,
             "timings_s": self.timings_s,
+            "peak_rss_mb": self.peak_rss_mb,
+            "reachable_m2": self.reachable_m2,
             "saliency_values": self.saliency_values,
             "config": self.config,
             "error": self.error,

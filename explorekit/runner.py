@@ -8,6 +8,7 @@ simulator step, recording the coverage curve after every scan. Core code never r
 from __future__ import annotations
 
 import math
+import resource
 import time
 import traceback
 from collections import defaultdict
@@ -349,6 +350,8 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         trajectory=np.array(trajectory, dtype=np.float64).reshape(-1, 2),
         saliency_values=saliency_values,
         error=error,
+        peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        reachable_m2=tracker.total * res * res,
     )
     if spec.runner.overlay_every and last_overlay is not None:
         last_decision, last_saliency, last_frontiers = last_overlay

@@ -119,7 +119,7 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     scalars = {key: value for key, value in summary["a_x"].items() if value is not None}
     scalars.update({"path_length_m": summary["path_length_m"], "sim_time_s": summary["sim_time_s"],
                     "wall_time_s": summary["wall_time_s"], "final_coverage": summary["final_coverage"],
-                    "decisions": summary["decisions"]})
+                    "decisions": summary["decisions"], "peak_rss_mb": summary.get("peak_rss_mb", 0.0)})
     if summary.get("t_bar") is not None:
         scalars["T_bar"] = summary["t_bar"]
     scalars.update({f"time_{name}_s": value for name, value in summary["timings_s"].items()})
