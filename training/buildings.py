@@ -42,6 +42,7 @@ class Building:
     seed: int = 0
     rotation_deg: float = 0.0
     source: str = ""  # kth_tile: the bundled plan it is cut from
+    options: tuple[tuple[str, float], ...] = ()  # procedural: options over the generation config's ``procedural``
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # kth_tile: row, col, height, width in cells
 
     def load(self, procedural: dict) -> GroundTruthMap:
@@ -51,7 +52,7 @@ class Building:
         elif self.kind == "kth_tile":
             gt = crop_map(load_map_server(bundled_maps()[self.source], self.source), self.window, self.building_id)
         else:
-            gt = generate_plan(ProceduralConfig(seed=self.seed, **procedural))
+            gt = generate_plan(ProceduralConfig(seed=self.seed, **{**procedural, **dict(self.options)}))
         return rotate_map(gt, self.rotation_deg, self.building_id) if self.rotation_deg else gt
 
     def materialise(self, folder: Path, procedural: dict) -> Path:
@@ -133,7 +134,8 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
     """The procedural, KTH and KTH-tile buildings of one split, from its config section.
 
     Tiles (``tiles``: ``size_cells``, ``stride_cells``) are cut from the split's own KTH plans when
-    its ``kth_tile_runs`` is positive. Procedural seeds are ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never
+    its ``kth_tile_runs`` is positive. ``procedural_sets`` adds named groups of procedural buildings
+    with their own options (``procedural_<name>_<seed>``). Procedural seeds are ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never
     share a seed; a deterministic ``rotated_fraction`` of them is turned by a seed-derived angle.
     """
     out = [Building(b, split, "kth") for b in section.get("kth", [])]
@@ -141,10 +143,19 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
         out += kth_tiles(split, list(section.get("kth", [])), int(tiles["size_cells"]), int(tiles["stride_cells"]), rotated_fraction)
     start = int(section.get("seed_start", 0)) + seed_offset
     for seed in range(start, start + int(section.get("procedural", 0))):
-        rng = np.random.default_rng([seed, 7])
-        angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
-        out.append(Building(f"procedural_{seed}", split, "procedural", seed, round(angle, 1)))
+        out.append(_procedural(f"procedural_{seed}", split, seed, rotated_fraction, ()))
+    for group in section.get("procedural_sets", []):
+        first = int(group.get("seed_start", 0)) + seed_offset
+        options = tuple(sorted(dict(group.get("options", {})).items()))
+        for seed in range(first, first + int(group["count"])):
+            out.append(_procedural(f"procedural_{group['name']}_{seed}", split, seed, rotated_fraction, options))
     return out
+
+
+def _procedural(building_id: str, split: str, seed: int, rotated_fraction: float, options: tuple) -> Building:
+    rng = np.random.default_rng([seed, 7])
+    angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
+    return Building(building_id, split, "procedural", seed, round(angle, 1), options=options)
 
 
 def random_start(gt: GroundTruthMap, robot_radius_m: float, rng: np.random.Generator, extra_clearance_m: float = 0.3) -> Pose2D:

@@ -2,7 +2,7 @@
 
 Images are read once through ``explorekit.render.load_map_image`` (the loader inference uses for
 images from disk) and kept as uint8, so an epoch costs no decoding. Augmentation draws one of the
-eight 90° rotations and flips per image from a generator seeded by the training step, so a resumed
+eight 90° rotations and flips (and optionally a zoom-out) per image from a generator seeded by the training step, so a resumed
 run sees the same batches.
 """
 
@@ -14,10 +14,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from explorekit.model import CLASS_NAMES
-from explorekit.render import MapImageError, load_map_image
+from explorekit.render import UNKNOWN_GREY, MapImageError, load_map_image
 
 
 class DatasetError(ValueError):
@@ -70,10 +71,25 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
     return SplitData(split, images, labels, chosen)
 
 
-def augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group)."""
+def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
+            zoom_range: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+    """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
+
+    With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
+    at a random place on an unknown (205) canvas. The render scales every map to fill the image, so
+    how much of the image a map fills says how large the known part is; zooming out breaks that cue,
+    which otherwise tells buildings apart rather than explored maps from unexplored ones.
+    """
     out = np.empty_like(images)
+    size = images.shape[1]
     for i, image in enumerate(images):
         turned = np.rot90(image, int(rng.integers(4)))
-        out[i] = turned[:, ::-1] if rng.random() < 0.5 else turned
+        image = turned[:, ::-1] if rng.random() < 0.5 else turned
+        if rng.random() < zoom_probability:
+            side = max(8, int(round(size * rng.uniform(*zoom_range))))
+            canvas = np.full_like(image, UNKNOWN_GREY)
+            top, left = (int(rng.integers(size - side + 1)) for _ in range(2))
+            canvas[top : top + side, left : left + side] = cv2.resize(np.ascontiguousarray(image), (side, side), interpolation=cv2.INTER_AREA)
+            image = canvas
+        out[i] = image
     return out

@@ -1,7 +1,7 @@
 """Fine-tuning the termination classifier: EfficientNet-B1, 2 classes, on a generated data set.
 
 ``python -m training.train [overrides]`` (config ``training/conf/train.yaml``). Adam, class-weighted
-cross entropy, 90° rotation and flip augmentation, early stopping on validation loss. A resume state
+cross entropy, 90° rotation, flip and zoom-out augmentation, early stopping on validation loss. A resume state
 is saved every ``save_every_steps`` steps and after every epoch in ``output_dir``; rerunning the same
 command continues from it and reaches the same step count as an uninterrupted run. The best
 validation model is written as an ``explorekit.model`` checkpoint with the label-rule version, the
@@ -60,6 +60,10 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("save_every_steps", cfg["save_every_steps"], low=1, integer=True)
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "none"))
+    check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
+    low, high = cfg["zoom_range"]
+    if not 0.1 <= low <= high <= 1.0:
+        raise ConfigError(f"zoom_range={list(cfg['zoom_range'])!r} must be [low, high] with 0.1 ≤ low ≤ high ≤ 1")
     if cfg["max_steps_per_epoch"] is not None:
         check_range("max_steps_per_epoch", cfg["max_steps_per_epoch"], low=1, integer=True)
 
@@ -168,7 +172,8 @@ def train(cfg: dict[str, Any]) -> Path:
         t0 = time.perf_counter()
         for step in bar:
             idx = np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
-            images = augment(train_split.images[idx], np.random.default_rng([int(cfg["seed"]), global_step]))
+            images = augment(train_split.images[idx], np.random.default_rng([int(cfg["seed"]), global_step]),
+                             float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]))
             targets = torch.from_numpy(train_split.labels[idx]).to(device)
             logits = model(_to_batch(classifier, images, device))
             loss = criterion(logits, targets)

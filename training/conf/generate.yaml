@@ -39,6 +39,8 @@ splits:
     kth: [kth_50010535_PLAN1, kth_50010535_PLAN2, kth_50015847, kth_50015848]
     kth_runs: 1
     kth_tile_runs: 2
+    procedural_sets:       # long, narrow and large floors: the held-out KTH buildings are up to 1:3
+      - {name: long, count: 50, seed_start: 0, options: {min_side_m: 14.0, max_side_m: 80.0, window_probability: 0.05}}
   val:
     procedural: 16
     procedural_runs: 1
@@ -46,6 +48,8 @@ splits:
     kth: [kth_50037764_PLAN1]
     kth_runs: 2
     kth_tile_runs: 1
+    procedural_sets:
+      - {name: long, count: 8, seed_start: 0, options: {min_side_m: 14.0, max_side_m: 80.0, window_probability: 0.05}}
   test:
     procedural: 0
     procedural_runs: 1

@@ -14,6 +14,8 @@ lr: 1.0e-4                 # Adam
 weight_decay: 0.0
 patience: 3                # early stopping on validation loss
 balance: class_weights     # class_weights | none
+zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
+zoom_range: [0.5, 1.0]     # their scale factor
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
 device: auto               # auto: CUDA when present
 threads: 2

@@ -1,0 +1,42 @@
+"""Training-data options: augmentation and the named procedural sets of the generation config."""
+
+import numpy as np
+
+from training.buildings import buildings_of
+from training.data import augment
+
+
+def _dihedral(image):
+    out = []
+    for k in range(4):
+        turned = np.rot90(image, k)
+        out += [turned, turned[:, ::-1]]
+    return out
+
+
+def test_augment_draws_a_dihedral_transform_and_is_seeded():
+    images = np.random.default_rng(1).integers(0, 255, (6, 32, 32), dtype=np.uint8)
+    out = augment(images, np.random.default_rng(5))
+    assert out.shape == images.shape and out.dtype == np.uint8
+    for image, augmented in zip(images, out):
+        assert any(np.array_equal(augmented, t) for t in _dihedral(image))
+    assert np.array_equal(out, augment(images, np.random.default_rng(5)))
+
+
+def test_zoom_out_shrinks_the_map_onto_an_unknown_canvas():
+    images = np.full((8, 64, 64), 254, dtype=np.uint8)
+    out = augment(images, np.random.default_rng(0), zoom_probability=1.0, zoom_range=(0.5, 0.5))
+    for image in out:
+        free = np.argwhere(image == 254)
+        assert len(free) == 32 * 32
+        assert (free.max(axis=0) - free.min(axis=0) == 31).all()
+        assert np.count_nonzero(image == 205) == 64 * 64 - 32 * 32
+
+
+def test_procedural_sets_are_named_groups_with_their_own_options():
+    section = {"procedural": 2, "procedural_sets": [{"name": "long", "count": 3, "seed_start": 10, "options": {"min_side_m": 14.0}}]}
+    buildings = buildings_of("train", section, 0, 0.0)
+    assert [b.building_id for b in buildings] == ["procedural_0", "procedural_1", "procedural_long_10", "procedural_long_11", "procedural_long_12"]
+    assert buildings[2].options == (("min_side_m", 14.0),) and buildings[0].options == ()
+    (small,) = buildings_of("train", {"procedural_sets": [{"name": "x", "count": 1, "options": {"min_side_m": 14.0, "max_side_m": 16.0}}]}, 0, 0.0)
+    assert max(small.load({}).grid.shape) <= (16.0 + 2 * 5.0) / 0.1 + 4  # a side of at most 16 m plus the 5 m margins
