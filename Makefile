@@ -19,7 +19,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 run: install
-	$(BIN)/explorekit run
+	$(BIN)/explorekit run +experiment=default
 
 test: install
 	$(BIN)/python -m pytest -q

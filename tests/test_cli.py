@@ -38,6 +38,17 @@ def test_one_run_prints_the_table_and_writes_its_files(tmp_path):
     assert image.shape[:2] == (256, 786)
 
 
+def test_the_default_experiment_records_t_bar_with_the_shipped_checkpoint(tmp_path):
+    """What `make run` runs: NF on kth_50052750 with the cnn criterion in record mode."""
+    proc = run_cli(tmp_path, "+experiment=default", "runner.progress=false", f"output_dir={tmp_path / 'o'}")
+    assert proc.returncode == 0, proc.stderr
+    assert "T_bar" in proc.stdout
+    result = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert result["map_id"] == "kth_50052750" and result["config"]["strategy"]["name"] == "nf"
+    assert "cnn" in result["triggers"] and result["config"]["termination"]["cnn"]["checkpoint"] is None
+    assert result["status"] == "frontiers_exhausted" and result["final_coverage"] > 0.99
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -21,6 +21,7 @@ splits:
     kth: [kth_50052751]
     kth_runs: 1
     kth_tile_runs: 0
+    procedural_sets: []
   val:
     procedural: 1
     procedural_runs: 1
@@ -28,6 +29,7 @@ splits:
     kth: []
     kth_runs: 1
     kth_tile_runs: 0
+    procedural_sets: []
   test:
     procedural: 0
     procedural_runs: 1
@@ -35,3 +37,4 @@ splits:
     kth: []
     kth_runs: 1
     kth_tile_runs: 0
+    procedural_sets: []
