@@ -32,6 +32,7 @@ class RunRow:
     values: dict[str, float | None]
     curve_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     curve_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    end_s: float | None = None  # the run's final simulated time
 
 
 def label_for(strategy: str, beta: float) -> str:
@@ -169,4 +170,45 @@ def compare_to_base(table: Table, seed: int = 0) -> list[Comparison]:
                 low, high = bootstrap_ci(a, b, rng)
                 p = float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
                 out.append(Comparison(env, lab, base, column, float(a.mean() - b.mean()), low, high, p, len(a), len(b)))
+    return out
+
+
+@dataclass(frozen=True)
+class TerminationTiming:
+    """When the learned criterion fired, against A_90 and the run's end, over one configuration's runs.
+
+    The classifier should say ``explored`` once the map is nearly complete: after A_90 and before the
+    run ends. ``never`` counts runs where it never did, ``early`` those where T̄ < A_90.
+    """
+
+    env: str
+    label: str
+    runs: int
+    never: int
+    early: int
+    in_window: int
+    median_lag_s: float | None  # median of T̄ − A_90 over the runs that have both
+
+
+def termination_timing(table: Table) -> list[TerminationTiming]:
+    """T̄ against A_90 and the end of each run, per map and configuration (runs that recorded T̄ at all)."""
+    out = []
+    for env in table.envs:
+        for lab in table.labels[env]:
+            group = [r for r in table.runs if r.map_id == env and r.label == lab]
+            never = early = in_window = 0
+            lags = []
+            for r in group:
+                t_bar, a90 = r.values.get("T_bar"), r.values.get("A_90")
+                if t_bar is None:
+                    never += 1
+                    continue
+                if a90 is not None:
+                    lags.append(t_bar - a90)
+                if a90 is None or t_bar < a90:
+                    early += a90 is not None
+                elif r.end_s is None or t_bar <= r.end_s:
+                    in_window += 1
+            out.append(TerminationTiming(env, lab, len(group), never, early, in_window,
+                                         float(np.median(lags)) if lags else None))
     return out

@@ -12,7 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-from explorekit.comparison import COLUMNS, Comparison, ReportError, RunRow, Table, build_table, compare_to_base, label_for
+from explorekit.comparison import (
+    COLUMNS,
+    Comparison,
+    ReportError,
+    RunRow,
+    Table,
+    TerminationTiming,
+    build_table,
+    compare_to_base,
+    label_for,
+    termination_timing,
+)
 from explorekit.tracking import _client, _retry, resolve_tracking_uri
 
 HEADERS = {"T_bar": "T̄"}
@@ -46,6 +57,7 @@ def load_runs(uri: str, experiment: str, sweep_id: str | None = None) -> list[Ru
             values={c: metrics.get(c) for c in COLUMNS},
             curve_t=np.array([m.step for m in history], dtype=float),
             curve_c=np.array([m.value for m in history], dtype=float),
+            end_s=metrics.get("sim_time_s"),
         ))
     return rows
 
@@ -168,6 +180,17 @@ def progression_plot(table: Table, path: Path) -> Path:
     return path
 
 
+def termination_markdown(timings: list[TerminationTiming]) -> str:
+    """When T̄ fell against A_90 and the end of each run (the learned criterion should fire in between)."""
+    lines = ["# T̄ against A_90 and the end of the run", "",
+             "| env | configuration | runs | T̄ never | T̄ < A_90 | A_90 ≤ T̄ ≤ end | median T̄ − A_90 (s) |",
+             "|---|---|---|---|---|---|---|"]
+    for t in timings:
+        lag = "—" if t.median_lag_s is None else f"{t.median_lag_s:+.0f}"
+        lines.append(f"| {t.env} | {t.label} | {t.runs} | {t.never} | {t.early} | {t.in_window} | {lag} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_report(rows: list[RunRow], out_dir: Path) -> dict[str, Path]:
     """Write every output of the report into ``out_dir``; returns them by kind."""
     table = build_table(rows)
@@ -178,6 +201,7 @@ def write_report(rows: list[RunRow], out_dir: Path) -> dict[str, Path]:
         "latex": out_dir / "table1.tex",
         "html": out_dir / "table1.html",
         "comparisons": out_dir / "comparisons.md",
+        "termination": out_dir / "termination.md",
         "plot": out_dir / "progression.png",
         "data": out_dir / "table1.json",
     }
@@ -185,6 +209,7 @@ def write_report(rows: list[RunRow], out_dir: Path) -> dict[str, Path]:
     files["latex"].write_text(to_latex(table))
     files["html"].write_text(to_html(table))
     files["comparisons"].write_text(comparisons_markdown(comparisons))
+    files["termination"].write_text(termination_markdown(termination_timing(table)))
     progression_plot(table, files["plot"])
     data = {env: {lab: {c: vars(cell) for c, cell in table.cells[env][lab].items()} for lab in table.labels[env]} for env in table.envs}
     files["data"].write_text(json.dumps({"cells": data, "failed": [r.run_id for r in table.failed],

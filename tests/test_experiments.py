@@ -43,7 +43,7 @@ def test_smoke_sweep_report_matches_the_runs_own_results(smoke):
             values = [r["a_x"][column] for r in runs]
             assert table[label][column]["mean"] == pytest.approx(sum(values) / len(values))
             assert table[label][column]["n"] == 2
-    for name in ("table1.md", "table1.tex", "table1.html", "progression.png", "comparisons.md"):
+    for name in ("table1.md", "table1.tex", "table1.html", "progression.png", "comparisons.md", "termination.md"):
         assert (root / "report" / name).stat().st_size > 100
     assert "NF+S(-2)" in report.stdout and "booktabs" in (root / "report" / "table1.tex").read_text()
     assert "Mann" in (root / "report" / "comparisons.md").read_text()
@@ -99,3 +99,15 @@ def test_report_refuses_missing_experiments_empty_sweeps_and_mixed_maps(tmp_path
              RunRow("b", "kth_2", "NF+S(-2)", 0, "frontiers_exhausted", {"A_30": 2.0})]
     with pytest.raises(ReportError, match="mixes maps across configurations"):
         build_table(mixed)
+
+
+def test_termination_timing_places_t_bar_against_a90_and_the_end():
+    from explorekit.comparison import termination_timing
+
+    def row(seed, a90, t_bar, end):
+        return RunRow(f"r{seed}", "m", "NF", seed, "frontiers_exhausted", {"A_90": a90, "T_bar": t_bar}, end_s=end)
+
+    rows = [row(0, 100.0, 150.0, 200.0), row(1, 100.0, 80.0, 200.0), row(2, 100.0, None, 200.0), row(3, 100.0, 120.0, 300.0)]
+    (timing,) = termination_timing(build_table(rows))
+    assert (timing.runs, timing.never, timing.early, timing.in_window) == (4, 1, 1, 2)
+    assert timing.median_lag_s == pytest.approx(20.0)
