@@ -11,9 +11,17 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import shutil
 from pathlib import Path
 
 CARD = Path(__file__).resolve().parent / "MODEL_CARD.md"
+FIGURES = {  # run-folder figure → its committed name under training/figures/
+    "heldout_kth/confusion_matrix.png": "heldout_confusion.png",
+    "intel/sequence.png": "intel_sequence.png",
+    "curves.png": "training_curves.png",
+    "test_roc.png": "heldout_roc.png",
+    "test_pr.png": "heldout_pr.png",
+}
 START, END = "<!-- results:start -->", "<!-- results:end -->"
 DATA_START, DATA_END = "<!-- dataset:start -->", "<!-- dataset:end -->"
 
@@ -34,14 +42,16 @@ def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
              "| split | n | accuracy | precision (explored) | recall (explored) | F1 (explored) | false-explored rate | ROC AUC |",
              "|---|---|---|---|---|---|---|---|"]
     if "val" in metrics:
-        lines.append(_row("val (procedural + kth_50037764_PLAN1)", metrics["val"]))
+        val = (meta.training_data.get("splits") or {}).get("val", {})
+        kth = ", ".join(val.get("kth_buildings", [])) or "none"
+        lines.append(_row(f"val ({val.get('buildings', '?')} buildings; KTH: {kth})", metrics["val"]))
     heldout = run_dir / "heldout_kth" / "metrics.json"
     if heldout.is_file():
         held = json.loads(heldout.read_text())
         lines.append(_row("**held-out KTH (test)**", held))
         (tn, fp), (fn, tp) = held["confusion"]
         lines += ["", f"Held-out confusion matrix (rows true, columns predicted): not-explored → {tn} / {fp}, "
-                      f"explored → {fn} / {tp}. Figure: `{heldout.parent / 'confusion_matrix.png'}`."]
+                      f"explored → {fn} / {tp}. Figure: `training/figures/heldout_confusion.png`."]
     lines += ["", "Training history (per epoch):", "", "| epoch | step | train loss | train acc | val loss | val acc |", "|---|---|---|---|---|---|"]
     for h in metrics["history"]:
         lines.append(f"| {h['epoch']} | {h['step']} | {h['train_loss']:.3f} | {h['train_accuracy']:.3f} | {h['val_loss']:.3f} | {h['val_accuracy']:.3f} |")
@@ -51,7 +61,7 @@ def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
             rows = list(csv.DictReader(handle))
         values = " ".join(f"{float(r['p_explored']):.2f}" for r in rows)
         lines += ["", f"Intel real sequence, P(explored) for snapshots {rows[0]['snapshot']} … {rows[-1]['snapshot']} in run order:",
-                  "", f"`{values}`", "", f"Plot: `{sequence.parent / 'sequence.png'}`."]
+                  "", f"`{values}`", "", "Plot: `training/figures/intel_sequence.png`."]
     return "\n".join(lines)
 
 
@@ -84,7 +94,12 @@ def _replace_block(text: str, start: str, end: str, body: str, card: Path) -> st
 
 def update_card(run_dir: Path, checkpoint: Path | None = None, card: Path = CARD,
                 manifest: Path = Path("datasets/termination/manifest.csv")) -> Path:
-    """Fill the dataset block (from ``manifest``) and the results block (from the run) of ``card``."""
+    """Fill the dataset block (from ``manifest``) and the results block (from the run) of ``card``, and copy the run's figures beside it."""
+    figures = card.parent / "figures"
+    figures.mkdir(exist_ok=True)
+    for source, name in FIGURES.items():
+        if (run_dir / source).is_file():
+            shutil.copyfile(run_dir / source, figures / name)
     text = _replace_block(card.read_text(), DATA_START, DATA_END, dataset_markdown(manifest), card)
     card.write_text(_replace_block(text, START, END, results_markdown(run_dir, checkpoint), card))
     return card
