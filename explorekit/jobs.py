@@ -8,6 +8,7 @@ interrupted sweep only runs what is missing.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import sys
@@ -43,9 +44,40 @@ class JobContext:
 
 
 def config_key(raw: dict[str, Any]) -> str:
-    """A hash of everything that determines an episode's outcome (not where or how it is logged)."""
+    """A hash of everything that determines an episode's outcome (not where or how it is logged).
+
+    That includes the bytes of every classifier checkpoint the config names (``null`` → the shipped
+    one): a retrained checkpoint at the same path makes a new configuration, so a rerun does not skip it.
+    """
     relevant = {k: v for k, v in raw.items() if k not in IGNORED_FOR_KEY}
+    relevant["checkpoint_files"] = {where: _file_digest(path) for where, path in _checkpoints(relevant, "")}
     return hashlib.sha256(json.dumps(relevant, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _checkpoints(node: Any, where: str) -> list[tuple[str, Path]]:
+    if not isinstance(node, dict):
+        return []
+    found = []
+    for key, value in node.items():
+        if key == "checkpoint":
+            from explorekit.model import DEFAULT_CHECKPOINT
+
+            found.append((where, Path(value).expanduser() if value else DEFAULT_CHECKPOINT))
+        else:
+            found += _checkpoints(value, f"{where}.{key}" if where else str(key))
+    return found
+
+
+def _file_digest(path: Path) -> str:
+    if not path.is_file():
+        return "missing"
+    stat = path.stat()
+    return _digest_of(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _digest_of(path: str, size: int, mtime_ns: int) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _complete_on_disk(output_dir: Path, key: str) -> bool:

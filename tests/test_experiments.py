@@ -111,3 +111,16 @@ def test_termination_timing_places_t_bar_against_a90_and_the_end():
     (timing,) = termination_timing(build_table(rows))
     assert (timing.runs, timing.never, timing.early, timing.in_window) == (4, 1, 1, 2)
     assert timing.median_lag_s == pytest.approx(20.0)
+
+
+def test_config_key_follows_the_checkpoint_bytes_not_only_its_path(tmp_path):
+    from explorekit.jobs import config_key
+
+    checkpoint = tmp_path / "c.pt"
+    checkpoint.write_bytes(b"first weights")
+    raw = {"seed": 0, "saliency": {"name": "gradcam", "checkpoint": str(checkpoint)}, "output_dir": "a"}
+    before = config_key(raw)
+    assert config_key({**raw, "output_dir": "b"}) == before
+    checkpoint.write_bytes(b"retrained weights, same path")
+    assert config_key(raw) != before
+    assert config_key({"seed": 0, "saliency": {"name": "none"}}) != config_key({"seed": 1, "saliency": {"name": "none"}})
