@@ -107,6 +107,12 @@ class Classifier:
         std = torch.tensor(self.metadata.normalisation["std"], dtype=torch.float32).view(3, 1, 1)
         return ((grey.expand(3, *expected) - mean) / std).unsqueeze(0)
 
+    def load_image(self, path: str | Path) -> np.ndarray:
+        """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""
+        from explorekit.render import load_map_image
+
+        return load_map_image(path, self.input_size, keep_walls=self.metadata.render.get("interpolation") == "walls")
+
     def p_explored(self, image: np.ndarray) -> float:
         """P(explored) for one map image, forward only."""
         with torch.inference_mode():

@@ -29,7 +29,8 @@ OCCUPIED_GREY = 0
 DEFAULT_SIZE = 500
 DEFAULT_MARGIN_M = 10.0
 
-Interpolation = Literal["nearest", "area"]
+WALL_LEVEL = 200  # darker than any mixture of free and unknown (≥ 205): such a pixel holds a wall
+Interpolation = Literal["nearest", "area", "walls"]
 
 
 class MapImageError(ValueError):
@@ -79,14 +80,16 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
 
     ``nearest`` gives each pixel the cell under its centre (``transform.pixel_to_cell``), so the
     image only holds the three grey levels. ``area`` averages the cells under each pixel when the
-    image is smaller than the crop (``cv2.INTER_AREA``), which keeps thin walls visible; when the
-    image is larger it is the same as ``nearest``.
+    image is smaller than the crop (``cv2.INTER_AREA``), which keeps thin walls visible at 500 px;
+    ``walls`` averages too, then draws every pixel that holds a wall black (``shrink``), so walls stay
+    walls at the small inputs of CPU-trained models. When the image is larger than the crop both are
+    the same as ``nearest``.
     """
-    if interpolation not in ("nearest", "area"):
-        raise ValueError(f"render interpolation={interpolation!r} is not one of 'nearest', 'area'")
+    if interpolation not in ("nearest", "area", "walls"):
+        raise ValueError(f"render interpolation={interpolation!r} is not one of 'nearest', 'area', 'walls'")
     grey = grid_to_grey(known.data)
-    if interpolation == "area" and transform.scale < 1.0:
-        return _render_area(grey, transform)
+    if interpolation in ("area", "walls") and transform.scale < 1.0:
+        return _render_area(grey, transform, keep_walls=interpolation == "walls")
     n_rows, n_cols = transform.size
     rows = np.floor((np.arange(n_rows) + 0.5) / transform.scale + transform.row_offset).astype(np.int64)
     cols = np.floor((np.arange(n_cols) + 0.5) / transform.scale + transform.col_offset).astype(np.int64)
@@ -96,7 +99,22 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     return padded[np.ix_(rows, cols)]
 
 
-def _render_area(grey: np.ndarray, transform: ImageTransform) -> np.ndarray:
+def shrink(image: np.ndarray, size: tuple[int, int], keep_walls: bool) -> np.ndarray:
+    """Downscale a grey map image to ``size`` (rows, cols) by area averaging.
+
+    With ``keep_walls`` every output pixel whose source block holds a pixel darker than
+    ``WALL_LEVEL`` is drawn occupied (0). Plain averaging turns a 10 cm wall inside a 0.8 m pixel into
+    a light grey close to unknown (205), so at 128 px a wall and a frontier look alike; this keeps
+    the difference that decides whether a map is explored.
+    """
+    out = cv2.resize(image, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+    if keep_walls:
+        dark = cv2.resize((image < WALL_LEVEL).astype(np.float32), (size[1], size[0]), interpolation=cv2.INTER_AREA) > 0
+        out[dark] = OCCUPIED_GREY
+    return out
+
+
+def _render_area(grey: np.ndarray, transform: ImageTransform, keep_walls: bool) -> np.ndarray:
     side = int(round(transform.size[0] / transform.scale))
     r0, c0 = int(round(transform.row_offset)), int(round(transform.col_offset))
     square = np.full((side, side), UNKNOWN_GREY, dtype=np.uint8)
@@ -104,7 +122,7 @@ def _render_area(grey: np.ndarray, transform: ImageTransform) -> np.ndarray:
     src_r1, src_c1 = min(r0 + side, grey.shape[0]), min(c0 + side, grey.shape[1])
     if src_r1 > src_r0 and src_c1 > src_c0:
         square[src_r0 - r0 : src_r1 - r0, src_c0 - c0 : src_c1 - c0] = grey[src_r0:src_r1, src_c0:src_c1]
-    return cv2.resize(square, (transform.size[1], transform.size[0]), interpolation=cv2.INTER_AREA)
+    return shrink(square, transform.size, keep_walls)
 
 
 def render_grid(
@@ -113,8 +131,15 @@ def render_grid(
     margin_m: float = DEFAULT_MARGIN_M,
     interpolation: Interpolation = "nearest",
 ) -> RenderedMap:
-    """The classifier image of ``known`` (``size`` × ``size`` uint8) and its grid → image transform."""
+    """The classifier image of ``known`` (``size`` × ``size`` uint8) and its grid → image transform.
+
+    ``walls`` below 500 px draws the published 500 px image first (``area``) and shrinks it, which
+    is how the training images of such a model are made from the stored 500 px snapshots.
+    """
     transform = fit_transform(known, size, margin_m)
+    if interpolation == "walls" and size < DEFAULT_SIZE:
+        published = render_in_frame(known, fit_transform(known, DEFAULT_SIZE, margin_m), "area")
+        return RenderedMap(shrink(published, (size, size), keep_walls=True), transform)
     return RenderedMap(render_in_frame(known, transform, interpolation), transform)
 
 
@@ -126,14 +151,15 @@ def grid_digest(known: OccupancyGrid) -> str:
     return digest.hexdigest()
 
 
-def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, max_channel_spread: int = 2) -> np.ndarray:
+def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, max_channel_spread: int = 2, keep_walls: bool = False) -> np.ndarray:
     """Read a map image made by another tool and bring it to the ``size`` × ``size`` model input.
 
     Accepts 8-bit grey, grey+alpha, RGB or RGBA files (PNG, PGM, …) of any size, in the map_saver
     convention (unknown 205, free 254, occupied 0). Colour images must be grey (channels within
     ``max_channel_spread`` levels of each other) and alpha fully opaque. A non-square image is
     padded with unknown to a centred square, then resized as ``render_grid`` does (nearest when
-    enlarging, area when shrinking). Raises ``MapImageError`` naming the file otherwise.
+    enlarging, ``shrink`` when shrinking, keeping walls black with ``keep_walls``). Raises
+    ``MapImageError`` naming the file otherwise.
     """
     _check_size(size)
     path = Path(path)
@@ -152,8 +178,9 @@ def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, max_channel_sprea
     square[top : top + height, left : left + width] = grey
     if side == size:
         return square
-    interpolation = cv2.INTER_AREA if side > size else cv2.INTER_NEAREST_EXACT
-    return cv2.resize(square, (size, size), interpolation=interpolation)
+    if side > size:
+        return shrink(square, (size, size), keep_walls)
+    return cv2.resize(square, (size, size), interpolation=cv2.INTER_NEAREST_EXACT)
 
 
 def _to_grey(raw: np.ndarray, path: Path, max_channel_spread: int) -> np.ndarray:

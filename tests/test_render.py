@@ -17,6 +17,7 @@ from explorekit.render import (
     grid_to_grey,
     load_map_image,
     render_grid,
+    shrink,
 )
 
 
@@ -88,6 +89,29 @@ def test_area_interpolation_keeps_thin_walls_when_shrinking() -> None:
     nearest, _ = render_grid(grid, size=128)
     area, _ = render_grid(grid, size=128, interpolation="area")
     assert np.count_nonzero(area < 200) > np.count_nonzero(nearest == OCCUPIED_GREY)
+
+
+def test_walls_interpolation_keeps_a_thin_wall_black_where_area_washes_it_out() -> None:
+    data = np.full((400, 400), CellState.FREE, dtype=np.int8)
+    data[:, 200] = CellState.OCCUPIED  # one 10 cm wall across a 40 m square
+    data[:, 300:] = CellState.UNKNOWN
+    grid = OccupancyGrid(data, 0.1)
+    area, _ = render_grid(grid, size=64, margin_m=0.0, interpolation="area")
+    walls, transform = render_grid(grid, size=64, margin_m=0.0, interpolation="walls")
+    wall_col = int(transform.cell_to_pixel(200, 200)[1])
+    assert area[:, wall_col].min() > 200  # lighter than a wall, close to unknown
+    assert (walls[:, wall_col] == OCCUPIED_GREY).all()
+    assert np.count_nonzero(walls == OCCUPIED_GREY) <= 2 * 64  # the wall, at most two pixels wide
+    assert walls[10, 60] == UNKNOWN_GREY and walls[10, 10] == FREE_GREY
+
+
+def test_walls_render_equals_shrinking_the_published_500_px_image(tmp_path) -> None:
+    grid = partially_known(kth_grid(), radius_m=15.0)
+    published, _ = render_grid(grid, size=500, interpolation="area")
+    walls, _ = render_grid(grid, size=128, interpolation="walls")
+    assert np.array_equal(walls, shrink(published, (128, 128), keep_walls=True))
+    cv2.imwrite(str(tmp_path / "m.png"), published)
+    assert np.array_equal(load_map_image(tmp_path / "m.png", 128, keep_walls=True), walls)
 
 
 @pytest.mark.parametrize(

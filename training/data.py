@@ -14,11 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from explorekit.model import CLASS_NAMES
-from explorekit.render import UNKNOWN_GREY, MapImageError, load_map_image
+from explorekit.render import UNKNOWN_GREY, MapImageError, load_map_image, shrink
 
 
 class DatasetError(ValueError):
@@ -56,15 +55,16 @@ def generation_config(dataset: Path) -> dict[str, Any]:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None) -> SplitData:
-    """The images of ``split`` at ``size`` × ``size``; at most ``max_images`` (evenly spaced) when given."""
+def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,
+               keep_walls: bool = False) -> SplitData:
+    """The images of ``split`` at ``size`` × ``size`` (walls kept black with ``keep_walls``); at most ``max_images`` (evenly spaced)."""
     chosen = [r for r in rows if r["split"] == split]
     if max_images is not None and len(chosen) > max_images:
         chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, max_images).astype(int)]
     images = np.zeros((len(chosen), size, size), dtype=np.uint8)
     for i, row in enumerate(chosen):
         try:
-            images[i] = load_map_image(dataset / row["path"], size)
+            images[i] = load_map_image(dataset / row["path"], size, keep_walls=keep_walls)
         except MapImageError as error:
             raise DatasetError(f"data set {dataset}, split {split}: {error}") from None
     labels = np.array([CLASS_NAMES.index(r["label"]) for r in chosen], dtype=np.int64)
@@ -72,7 +72,7 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
 
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
-            zoom_range: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+            zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False) -> np.ndarray:
     """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
 
     With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
@@ -89,7 +89,7 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
             side = max(8, int(round(size * rng.uniform(*zoom_range))))
             canvas = np.full_like(image, UNKNOWN_GREY)
             top, left = (int(rng.integers(size - side + 1)) for _ in range(2))
-            canvas[top : top + side, left : left + side] = cv2.resize(np.ascontiguousarray(image), (side, side), interpolation=cv2.INTER_AREA)
+            canvas[top : top + side, left : left + side] = shrink(np.ascontiguousarray(image), (side, side), keep_walls)
             image = canvas
         out[i] = image
     return out

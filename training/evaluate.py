@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from explorekit.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
-from explorekit.render import MapImageError, load_map_image
+from explorekit.render import MapImageError
 from training.labels import LABEL_RULE_VERSION
 from training.metrics import binary_metrics, plot_confusion
 
@@ -90,7 +90,7 @@ def evaluate_termination(
     images, bad = np.zeros((len(files), size, size), dtype=np.uint8), []
     for i, (path, _) in enumerate(files):
         try:
-            images[i] = load_map_image(path, size)
+            images[i] = classifier.load_image(path)
         except MapImageError as error:
             bad.append(str(error))
     if bad:

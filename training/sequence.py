@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from explorekit.render import load_map_image
 
 
 def sequence_probabilities(folder: Path, checkpoint: Path | None = None) -> list[tuple[str, float]]:
@@ -25,7 +24,7 @@ def sequence_probabilities(folder: Path, checkpoint: Path | None = None) -> list
         raise ValueError(f"{folder} holds no PNG snapshot")
     configure_torch_threads()
     classifier = load_checkpoint(checkpoint)
-    return [(f.name, classifier.p_explored(load_map_image(f, classifier.input_size))) for f in files]
+    return [(f.name, classifier.p_explored(classifier.load_image(f))) for f in files]
 
 
 def main(argv: list[str] | None = None) -> int:

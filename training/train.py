@@ -61,6 +61,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "none"))
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
+    check_choice("downscale", cfg["downscale"], ("area", "walls"))
     low, high = cfg["zoom_range"]
     if not 0.1 <= low <= high <= 1.0:
         raise ConfigError(f"zoom_range={list(cfg['zoom_range'])!r} must be [low, high] with 0.1 ≤ low ≤ high ≤ 1")
@@ -137,12 +138,14 @@ def train(cfg: dict[str, Any]) -> Path:
     generated = generation_config(dataset)
     rule = rule_from_mapping(dict(generated.get("labels", {})))
     size = int(cfg["input_size"])
-    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"))
+    keep_walls = cfg["downscale"] == "walls"
+    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), keep_walls)
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
     train_split, val_split = splits["train"], splits["val"]
-    render = {"margin_m": float(generated.get("margin_m", 10.0)), "interpolation": str(generated.get("interpolation", "area"))}
+    render = {"margin_m": float(generated.get("margin_m", 10.0)),
+              "interpolation": "walls" if keep_walls else str(generated.get("interpolation", "area"))}
     metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render)
     model = build_model().to(device)
     if cfg["pretrained"]:
@@ -173,7 +176,7 @@ def train(cfg: dict[str, Any]) -> Path:
         for step in bar:
             idx = np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
             images = augment(train_split.images[idx], np.random.default_rng([int(cfg["seed"]), global_step]),
-                             float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]))
+                             float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]), keep_walls)
             targets = torch.from_numpy(train_split.labels[idx]).to(device)
             logits = model(_to_batch(classifier, images, device))
             loss = criterion(logits, targets)

@@ -4,6 +4,7 @@ dataset_dir: datasets/termination
 output_dir: training_runs/b1
 checkpoint_out: explorekit/data/termination_b1.pt
 input_size: 256            # 500 as in the paper; smaller for CPU
+downscale: walls           # 500 px snapshots → input: walls (area, walls kept black) | area (plain averaging)
 batch_size: 16
 epochs: 10
 max_steps_per_epoch: null  # null: one pass over the training images per epoch
