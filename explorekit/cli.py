@@ -58,6 +58,23 @@ class ProgressBar:
         self.bar.close()
 
 
+class ProgressLines:
+    """One line each time a sweep job's coverage passes another quarter, with the simulated time.
+
+    Sweep jobs share one terminal (joblib, submitit), where progress bars would interleave.
+    """
+
+    def __init__(self, label: str, step: float = 0.25) -> None:
+        self.label, self.step, self.next = label, step, step
+
+    @hookimpl
+    def explorekit_decision(self, record: DecisionRecord) -> None:
+        if record.coverage >= self.next:
+            print(f"{self.label}: coverage {100 * record.coverage:.0f}% at sim {record.time_s:.0f} s (decision {record.decision})", flush=True)
+            while self.next <= record.coverage:
+                self.next += self.step
+
+
 def format_table(result: RunResult) -> str:
     """The A_x table of one run, with path length and wall time."""
     def cell(value: float | None) -> str:
@@ -94,8 +111,9 @@ def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
         overrides=tuple(hydra_cfg.overrides.task),
     )
     observers: tuple[object, ...] = ()
-    if cfg.runner.progress and not multirun:
-        observers = (ProgressBar(f"{cfg.map.get('id') or 'map'} {cfg.strategy.get('name')} seed {cfg.seed}"),)
+    label = f"{cfg.map.get('id') or 'map'} {cfg.get('label') or cfg.strategy.get('name')} seed {cfg.seed}"
+    if cfg.runner.progress:
+        observers = (ProgressLines(f"[job {job.job_num}] {label}") if multirun else ProgressBar(label),)
     return run_job(cfg, job, observers)
 
 

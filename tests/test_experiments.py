@@ -1,6 +1,7 @@
 """Issue 5: presets, launchers, failed jobs, resume and the report, through real multiruns and MLflow."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -27,7 +28,9 @@ def smoke(tmp_path_factory):
     run = cli(root, "run", "-m", "+experiment=smoke", f"hydra.sweep.dir={root / 'sweep'}")
     report = cli(root, "report", "--experiment", "smoke", "--out", str(root / "report"))
     assert f"sweep {root / 'sweep'}: 4 done, 0 running, 0 failed, 0 skipped" in run.stdout
-    assert run.stdout.count("[job ") == 8  # each job reports the sweep's counts when it starts and when it ends
+    assert run.stdout.count("] started; sweep") == 4 and run.stdout.count("] done; sweep") == 4
+    quarters = re.findall(r"\[job \d\] kth_50052754 NF\S* seed \d: coverage \d+% at sim \d+ s", run.stdout)
+    assert len(quarters) >= 12  # each job reports its coverage as it passes 25, 50 and 75 %
     return root, report
 
 
