@@ -9,6 +9,18 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
+PROFILE_START, PROFILE_END = "<!-- profile:start -->", "<!-- profile:end -->"
+COMPONENT_NAMES = {
+    "distance": "distance field (one Dial's-bucket search per decision)",
+    "simulate": "simulate (move, scans, occupancy updates, coverage)",
+    "saliency": "saliency (render + forward-only Grad-CAM + areas)",
+    "inflate": "incremental frontier and traversable masks",
+    "frontiers": "frontier chains (labelled over frontier cells)",
+    "snap": "centroid snapping",
+    "termination": "termination criteria",
+    "strategy": "strategy (utility)",
+    "overlays": "saliency overlays (runner.overlay_every)",
+}
 
 
 def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
@@ -76,13 +88,60 @@ def table(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def profile(title: str, episode: dict[str, Any]) -> list[str]:
+    """Where one episode's wall time went, per component, largest first."""
+    timings = episode["timings_s"]
+    total = episode["wall_time_s"]
+    lines = [f"**{title}**: {episode['decisions']} decisions, {episode['sim_time_s']:.0f} simulated s in "
+             f"{total:.1f} wall s ({episode['sim_time_s'] / total:.0f}× real time), peak RSS {episode.get('peak_rss_mb', 0):.0f} MB.",
+             "", "| component | wall s | share | ms per decision |", "|---|---|---|---|"]
+    for name, seconds in sorted(timings.items(), key=lambda kv: -kv[1]):
+        lines.append(f"| {COMPONENT_NAMES.get(name, name)} | {seconds:.2f} | {100 * seconds / total:.0f} % | "
+                     f"{1000 * seconds / max(1, episode['decisions']):.1f} |")
+    return lines + [""]
+
+
+def profiles(report: dict[str, Any]) -> str:
+    """The per-component profiles and the scaling fit, as Markdown for benchmarks/README.md."""
+    machine = report.get("machine", {})
+    lines = [f"Measured on {machine.get('cpu', '?')}, {machine.get('cores', '?')} cores; numba kernels and OpenCV "
+             "on one thread, torch on the default threads.", ""]
+    engine = report.get("bench_engine", {})
+    if engine.get("nf_episodes"):
+        lines += profile("NF, kth_50052750, seed 0", engine["nf_episodes"][0])
+    if engine.get("nf_s_minus2_gradcam"):
+        lines += profile("NF+S(−2), Grad-CAM at every decision, kth_50052750, seed 0", engine["nf_s_minus2_gradcam"])
+    scaling = report.get("bench_scaling")
+    if scaling:
+        largest = max(scaling["episodes"], key=lambda m: m["reachable_cells"])
+        episode = {**largest, "timings_s": {k: v * largest["decisions"] / 1000 for k, v in largest["ms_per_decision"].items()}}
+        lines += profile(f"NF+S(−2), Grad-CAM at every decision, {largest['map']} (the largest map), seed 0", episode)
+        lines += ["**Scaling** (`bench_scaling`, one NF+S(−2) Grad-CAM episode per bundled map; `scaling.png`): "
+                  "fitted exponent of ms per decision against reachable cells.", "",
+                  "| component | exponent |", "|---|---|"]
+        lines += [f"| {COMPONENT_NAMES.get(k, k)} | {v:.2f} |" for k, v in scaling["exponents"].items() if v is not None]
+        lines += ["", "| map | shape | reachable cells | decisions | real-time factor | ms per decision (distance / masks + chains / saliency) |",
+                  "|---|---|---|---|---|---|"]
+        for m in sorted(scaling["episodes"], key=lambda m: m["reachable_cells"]):
+            ms = m["ms_per_decision"]
+            lines.append(f"| {m['map']} | {m['shape'][0]}×{m['shape'][1]} | {m['reachable_cells']} | {m['decisions']} | "
+                         f"{m['real_time_factor']:.0f}× | {ms['distance']:.1f} / {ms['inflate'] + ms['frontiers']:.1f} / {ms['saliency']:.1f} |")
+        lines += ["", "![scaling](scaling.png)"]
+    return "\n".join(lines)
+
+
+def _replace(path: Path, start: str, end: str, body: str) -> None:
+    text = path.read_text()
+    if start in text and end in text:
+        block = f"{start}\n{body}\n{end}"
+        path.write_text(re.sub(re.escape(start) + ".*?" + re.escape(end), lambda _: block, text, flags=re.S))
+
+
 def update_readme() -> None:
+    """The table in README.md and the profiles in benchmarks/README.md, from ``benchmarks/results.json``."""
     report = json.loads((ROOT / "benchmarks" / "results.json").read_text())
-    readme = ROOT / "README.md"
-    text = readme.read_text()
-    block = f"{START}\n{table(report)}\n{END}"
-    text = re.sub(re.escape(START) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S)
-    readme.write_text(text)
+    _replace(ROOT / "README.md", START, END, table(report))
+    _replace(ROOT / "benchmarks" / "README.md", PROFILE_START, PROFILE_END, profiles(report))
 
 
 if __name__ == "__main__":
