@@ -1,9 +1,12 @@
 """How each component's cost per decision grows with the building: one NF+S(−2) Grad-CAM episode per bundled map.
 
 For every bundled map (256×786 up to 883×2653 cells) it runs seed 0 of NF+S(−2) with Grad-CAM
-saliency at every decision and divides each component's wall time by the number of decisions. A
+saliency at every decision, for at most ``MAX_DECISIONS`` decisions (the four large plans need thousands,
+which would make the suite last an hour), and divides each component's wall time by the number of
+decisions. A
 least-squares line through log(ms per decision) against log(reachable cells) gives each
-component's exponent: 1 is linear in the building's size. The plot is ``benchmarks/scaling.png``.
+component's exponent: 1 is linear in the building's size. A second fit uses the cells covered when the
+episode stopped, which is what a capped episode's decisions actually worked on. The plot is ``benchmarks/scaling.png``.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from explorekit_maps.sources import bundled_maps
 
 COMPONENTS = ("inflate", "frontiers", "distance", "snap", "saliency", "termination", "strategy", "simulate")
 PLOT = Path(__file__).parent / "scaling.png"
+MAX_DECISIONS = 250
 
 
 def fit_exponent(cells: list[float], ms: list[float]) -> float | None:
@@ -47,20 +51,25 @@ def measure() -> dict[str, Any]:
     maps = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in sorted(bundled_maps()):
-            cfg = compose([f"map={name}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam"])
+            cfg = compose([f"map={name}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
+                           f"runner.max_decisions={MAX_DECISIONS}", "runner.overlay_every=0"])
             result = run_episode(cfg, Path(tmp) / name)
             maps.append({
                 "map": name, "status": result.status, "decisions": result.decisions,
                 "shape": list(_shape(name)), "reachable_cells": round(result.reachable_m2 / 0.01),
+                "covered_cells": round(result.final_coverage * result.reachable_m2 / 0.01),
                 "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
                 "real_time_factor": result.sim_time_s / result.wall_time_s,
                 "ms_per_decision": {k: 1000 * result.timings_s.get(k, 0.0) / max(1, result.decisions) for k in COMPONENTS},
                 "peak_rss_mb": result.peak_rss_mb,
             })
     cells = [m["reachable_cells"] for m in maps]
+    covered = [m["covered_cells"] for m in maps]
     exponents = {k: fit_exponent(cells, [m["ms_per_decision"][k] for m in maps]) for k in COMPONENTS}
+    exponents_covered = {k: fit_exponent(covered, [m["ms_per_decision"][k] for m in maps]) for k in COMPONENTS}
     _plot(maps)
-    return {"episodes": maps, "exponents": exponents, "plot": PLOT.name}
+    return {"episodes": maps, "exponents": exponents, "exponents_vs_covered_cells": exponents_covered,
+            "plot": PLOT.name, "max_decisions": MAX_DECISIONS}
 
 
 def _shape(name: str) -> tuple[int, int]:

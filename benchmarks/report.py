@@ -60,7 +60,7 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
              f"{largest['shape'][0]}×{largest['shape'][1]})", f"{ms['frontiers'] + ms['inflate']:.2f} ms", "≤ 5 ms"),
             (f"distance field per decision, largest map", f"{ms['distance']:.1f} ms", "≤ 100 ms"),
             ("peak memory of one episode process (largest map, Grad-CAM)", f"{largest['peak_rss_mb']:.0f} MB", "≤ 1.5 GB"),
-            ("fitted exponent of cost per decision vs reachable cells",
+            ("fitted exponent of cost per decision vs reachable cells (see benchmarks/README.md)",
              ", ".join(f"{k} {v:.2f}" for k, v in scaling["exponents"].items() if v is not None), "≤ 1"),
         ]
     saliency = report.get("bench_saliency")
@@ -116,15 +116,18 @@ def profiles(report: dict[str, Any]) -> str:
         largest = max(scaling["episodes"], key=lambda m: m["reachable_cells"])
         episode = {**largest, "timings_s": {k: v * largest["decisions"] / 1000 for k, v in largest["ms_per_decision"].items()}}
         lines += profile(f"NF+S(−2), Grad-CAM at every decision, {largest['map']} (the largest map), seed 0", episode)
-        lines += ["**Scaling** (`bench_scaling`, one NF+S(−2) Grad-CAM episode per bundled map; `scaling.png`): "
-                  "fitted exponent of ms per decision against reachable cells.", "",
-                  "| component | exponent |", "|---|---|"]
-        lines += [f"| {COMPONENT_NAMES.get(k, k)} | {v:.2f} |" for k, v in scaling["exponents"].items() if v is not None]
-        lines += ["", "| map | shape | reachable cells | decisions | real-time factor | ms per decision (distance / masks + chains / saliency) |",
-                  "|---|---|---|---|---|---|"]
+        covered = scaling.get("exponents_vs_covered_cells", {})
+        lines += [f"**Scaling** (`bench_scaling`, one NF+S(−2) Grad-CAM episode per bundled map, at most "
+                  f"{scaling.get('max_decisions', '?')} decisions; `scaling.png`): fitted exponent of ms per decision "
+                  "against reachable cells, and against the cells covered when the episode stopped.", "",
+                  "| component | exponent (reachable) | exponent (covered) |", "|---|---|---|"]
+        lines += [f"| {COMPONENT_NAMES.get(k, k)} | {v:.2f} | {covered.get(k) or float('nan'):.2f} |"
+                  for k, v in scaling["exponents"].items() if v is not None]
+        lines += ["", "| map | shape | reachable cells | covered at stop | decisions | real-time factor | ms per decision (distance / masks + chains / saliency) |",
+                  "|---|---|---|---|---|---|---|"]
         for m in sorted(scaling["episodes"], key=lambda m: m["reachable_cells"]):
             ms = m["ms_per_decision"]
-            lines.append(f"| {m['map']} | {m['shape'][0]}×{m['shape'][1]} | {m['reachable_cells']} | {m['decisions']} | "
+            lines.append(f"| {m['map']} | {m['shape'][0]}×{m['shape'][1]} | {m['reachable_cells']} | {m.get('covered_cells', '?')} | {m['decisions']} | "
                          f"{m['real_time_factor']:.0f}× | {ms['distance']:.1f} / {ms['inflate'] + ms['frontiers']:.1f} / {ms['saliency']:.1f} |")
         lines += ["", "![scaling](scaling.png)"]
     return "\n".join(lines)

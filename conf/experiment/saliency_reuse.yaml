@@ -23,4 +23,4 @@ hydra:
     params:
       map: kth_50052750,kth_50052748,kth_50052752
       saliency.recompute_fraction: 0.0,0.02,0.05
-      seed: 0,1,2
+      seed: 0,1
