@@ -55,11 +55,15 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
     if scaling:
         largest = max(scaling["episodes"], key=lambda m: m["reachable_cells"])
         ms = largest["ms_per_decision"]
+        covered = largest.get("covered_cells", 0) / max(1, largest["reachable_cells"])
+        where = (f"largest map ({largest['map']}, {largest['shape'][0]}×{largest['shape'][1]}; its episode: "
+                 f"{largest['decisions']} decisions, {100 * covered:.0f} % covered)")
         out += [
-            (f"frontier chains + incremental mask updates per decision, largest map ({largest['map']}, "
-             f"{largest['shape'][0]}×{largest['shape'][1]})", f"{ms['frontiers'] + ms['inflate']:.2f} ms", "≤ 5 ms"),
-            (f"distance field per decision, largest map", f"{ms['distance']:.1f} ms", "≤ 100 ms"),
-            ("peak memory of one episode process (largest map, Grad-CAM)", f"{largest['peak_rss_mb']:.0f} MB", "≤ 1.5 GB"),
+            (f"frontier chains + incremental mask updates per decision, {where}",
+             f"{ms['frontiers'] + ms['inflate']:.2f} ms", "≤ 5 ms"),
+            (f"distance field per decision, {where}", f"{ms['distance']:.1f} ms", "≤ 100 ms"),
+            ("peak memory of the benchmark process after every episode of bench_scaling", f"{largest['peak_rss_mb']:.0f} MB",
+             "≤ 1.5 GB per worker (table1 workers: see docs/results)"),
             ("fitted exponent of cost per decision vs reachable cells (see benchmarks/README.md)",
              ", ".join(f"{k} {v:.2f}" for k, v in scaling["exponents"].items() if v is not None), "≤ 1"),
         ]

@@ -6,6 +6,7 @@ strategy with a 95 % bootstrap confidence interval and a Mann–Whitney U p-valu
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,13 +68,14 @@ class Table:
     runs: list[RunRow]
 
 
-def _label_order(label: str) -> tuple[int, int, float]:
-    """Paper order: NF, IG, IG*, then others; base first, positive β ascending, negative β last."""
+def _label_order(label: str) -> tuple[int, int, float, str]:
+    """Paper order: NF, IG, IG*, then others; base first, positive β ascending, negative β last; then by name."""
     families = ["NF", "IG", "IG*"]
     head = family(label)
-    beta = float(label.split("+S(")[1].rstrip(")")) if "+S(" in label else 0.0
+    match = re.search(r"\+S\((-?[0-9.]+)\)", label)
+    beta = float(match.group(1)) if match else 0.0
     rank = families.index(head) if head in families else len(families)
-    return rank, 0 if beta == 0 else (1 if beta > 0 else 2), abs(beta)
+    return rank, 0 if beta == 0 else (1 if beta > 0 else 2), abs(beta), label
 
 
 def _mark_best(cells: dict[str, dict[str, Cell]], labels: list[str]) -> None:

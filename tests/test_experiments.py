@@ -127,3 +127,10 @@ def test_config_key_follows_the_checkpoint_bytes_not_only_its_path(tmp_path):
     checkpoint.write_bytes(b"retrained weights, same path")
     assert config_key(raw) != before
     assert config_key({"seed": 0, "saliency": {"name": "none"}}) != config_key({"seed": 1, "saliency": {"name": "none"}})
+
+
+def test_labels_with_a_suffix_after_the_beta_are_ordered_and_tabulated():
+    rows = [RunRow(f"r{k}", "m", label, k, "frontiers_exhausted", {"A_30": 10.0 + k})
+            for k, label in enumerate(["NF+S(-2) reuse>0.05", "NF+S(-2) reuse>0.0", "NF"])]
+    table = build_table(rows)
+    assert table.labels["m"] == ["NF", "NF+S(-2) reuse>0.0", "NF+S(-2) reuse>0.05"]
