@@ -12,7 +12,7 @@ import pytest
 from cnn_fixtures import make_checkpoint
 
 EXPLOREKIT = str(Path(sys.executable).with_name("explorekit"))
-VOLATILE = {"wall_time_s", "timings_s", "config"}
+VOLATILE = {"wall_time_s", "timings_s", "peak_rss_mb", "config"}  # measurements of the process, not of the episode
 
 
 def comparable(folder: Path) -> tuple[bytes, bytes, dict]:
