@@ -28,6 +28,7 @@ from explorekit.runner import run_episode
 from explorekit.sensing import LidarConfig, cast_rays, integrate_scan, simulate_scan
 
 from benchmarks.baselines import heap_dijkstra, numpy_ray_march
+from benchmarks.machine import on_one_opencv_thread
 
 MAP = "kth_50052750"
 
@@ -76,14 +77,7 @@ def half_explored(folder: Path) -> tuple[OccupancyGrid, OccupancyGrid, tuple[int
 
 
 def run() -> dict[str, Any]:
-    import cv2
-
-    threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        return measure()
-    finally:
-        cv2.setNumThreads(threads)
+    return on_one_opencv_thread(measure)
 
 
 def measure() -> dict[str, Any]:

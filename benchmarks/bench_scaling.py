@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.machine import on_one_opencv_thread
 from explorekit.config import compose
 from explorekit.runner import run_episode
 from explorekit_maps.sources import bundled_maps
@@ -37,14 +38,7 @@ def fit_exponent(cells: list[float], ms: list[float]) -> float | None:
 
 
 def run() -> dict[str, Any]:
-    import cv2
-
-    threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
-    try:
-        return measure()
-    finally:
-        cv2.setNumThreads(threads)
+    return on_one_opencv_thread(measure)
 
 
 def measure() -> dict[str, Any]:

@@ -1,10 +1,11 @@
-"""A description of the machine a benchmark ran on, stored with every result."""
+"""The machine a benchmark ran on (stored with every result), and the thread setting the engine suites run under."""
 
 from __future__ import annotations
 
 import os
 import platform
 from pathlib import Path
+from typing import Any, Callable
 
 
 def describe() -> dict[str, str | int]:
@@ -31,3 +32,15 @@ def describe() -> dict[str, str | int]:
         "numpy": numpy.__version__,
         "platform": platform.platform(),
     }
+
+
+def on_one_opencv_thread(measure: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """Run ``measure`` with OpenCV held to one thread (numba kernels are serial), then restore the setting."""
+    import cv2
+
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        return measure()
+    finally:
+        cv2.setNumThreads(threads)
