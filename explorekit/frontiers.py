@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from explorekit.grid import OccupancyGrid
+from explorekit.grid import CellState, OccupancyGrid
 
 _RING = np.ones((3, 3), dtype=np.uint8)
+_OFFSETS = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
 _SNAP_WINDOWS = (2, 5, 10, 20, 40, 80)
 
 
@@ -22,12 +22,6 @@ class Frontier:
     cells: np.ndarray
     centroid_cell: tuple[int, int]
     size: int
-
-    @property
-    def mean_cell(self) -> tuple[float, float]:
-        """The unsnapped centroid of the chain's cells."""
-        mean = self.cells.mean(axis=0)
-        return float(mean[0]), float(mean[1])
 
 
 def frontier_mask(known: OccupancyGrid) -> np.ndarray:
@@ -67,10 +61,16 @@ def detect_frontiers(known: OccupancyGrid, min_size_cells: int = 1) -> list[Fron
 
 
 def snap_to_reachable(frontier: Frontier, reachable: np.ndarray) -> tuple[int, int] | None:
-    """The reachable cell nearest (Euclidean) to the frontier's mean, searched in growing windows; None if none."""
+    """The reachable cell nearest (Euclidean) to the frontier's centroid cell, searched in growing windows;
+    None if none.
+
+    It snaps the centroid cell, which lies on the chain, not the chain's mean: the mean of an arc at the
+    edge of the sensor's range lies deep inside the known area, often under the robot, and a goal there
+    would look at nothing new.
+    """
     height, width = reachable.shape
-    mr, mc = frontier.mean_cell
-    r0, c0 = int(math.floor(mr)), int(math.floor(mc))
+    r0, c0 = frontier.centroid_cell
+    mr, mc = float(r0), float(c0)
     for half in _SNAP_WINDOWS:
         top, left = max(0, r0 - half), max(0, c0 - half)
         window = reachable[top : min(height, r0 + half + 1), left : min(width, c0 + half + 1)]
@@ -81,3 +81,22 @@ def snap_to_reachable(frontier: Frontier, reachable: np.ndarray) -> tuple[int, i
             if d2[best] <= half * half:
                 return int(rows[best] + top), int(cols[best] + left)
     return None
+
+
+def unseen_part(known: OccupancyGrid, cells: np.ndarray, goal_cell: tuple[int, int], radius_cells: float) -> np.ndarray:
+    """The cells of chain ``cells`` near ``goal_cell`` that still border unknown space, as an (n, 2) array.
+
+    "Near" is every chain cell within ``radius_cells`` of the chain cell closest to the goal. Called
+    once the robot stands at the goal: cells it returns cannot be seen from there (they border the
+    inside of a wall, or a slot too narrow to enter), so the target is worth banning. A long arc whose
+    far ends are still out of range returns nothing: the part the robot was sent to has been seen,
+    and the rest gets targets of its own.
+    """
+    if len(cells) == 0:
+        return cells.reshape(0, 2)
+    d = np.hypot(cells[:, 0] - goal_cell[0], cells[:, 1] - goal_cell[1])
+    near = cells[d <= d.min() + radius_cells].astype(np.int64)
+    height, width = known.shape
+    rows = np.clip(near[:, 0:1] + _OFFSETS[:, 0], 0, height - 1)
+    cols = np.clip(near[:, 1:2] + _OFFSETS[:, 1], 0, width - 1)
+    return near[np.any(known.data[rows, cols] == CellState.UNKNOWN, axis=1)]

@@ -20,7 +20,8 @@ import numpy as np
 from omegaconf import DictConfig
 
 from explorekit.config import RunSpec, resolve
-from explorekit.frontiers import Frontier, snap_to_reachable
+from explorekit.blacklist import Blacklist
+from explorekit.frontiers import Frontier, snap_to_reachable, unseen_part
 from explorekit.grid import CellState, OccupancyGrid, Pose2D
 from explorekit.map_image import save_final_map
 from explorekit.maps import GroundTruthMap, default_start, reachable_area, validate_start
@@ -56,33 +57,6 @@ class CoverageTracker:
         return self.covered / self.total if self.total else 0.0
 
 
-@dataclass
-class Blacklist:
-    """Frontier targets to skip: those that failed ``limit`` times, and those whose frontier stayed
-    unseen although the robot reached them (looking again from there cannot help)."""
-
-    limit: int
-    radius_cells: float
-    failures: dict[tuple[int, int], int] = field(default_factory=lambda: defaultdict(int))
-    cells: list[tuple[int, int]] = field(default_factory=list)
-
-    def _key(self, cell: tuple[int, int]) -> tuple[int, int]:
-        size = max(1.0, self.radius_cells)
-        return int(cell[0] // size), int(cell[1] // size)
-
-    def fail(self, cell: tuple[int, int]) -> None:
-        key = self._key(cell)
-        self.failures[key] += 1
-        if self.failures[key] >= self.limit:
-            self.cells.append(cell)
-
-    def ban(self, cell: tuple[int, int]) -> None:
-        self.cells.append(cell)
-
-    def blocks(self, cell: tuple[int, int]) -> bool:
-        return any(math.hypot(cell[0] - r, cell[1] - c) <= self.radius_cells for r, c in self.cells)
-
-
 def _check_goal(goal: Any, frontiers: list[Frontier], strategy: str) -> Goal:
     if not isinstance(goal, Goal):
         raise PluginFailure(f"strategy {strategy!r} returned {type(goal).__name__}, expected Goal or None")
@@ -97,12 +71,14 @@ def _check_goal(goal: Any, frontiers: list[Frontier], strategy: str) -> Goal:
 
 
 def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[int, int], radius_m: float) -> np.ndarray:
-    """The traversable cells ``clear``, plus the free cells under the robot's footprint.
+    """The traversable cells ``clear``, plus the free cells under the robot's footprint if it stands off them.
 
-    A robot stopped close to a newly seen wall may stand where it could not be sent; the footprint
-    lets the search leave such a spot. Goals are only ever chosen among ``clear`` cells, so the
-    robot never creeps into space narrower than itself.
+    A robot stopped close to a wall that a noisy scan put too near may stand where it could not be
+    sent; the footprint lets the search leave such a spot. Goals are only ever chosen among ``clear``
+    cells, so the robot never creeps into space narrower than itself.
     """
+    if clear[robot_cell]:
+        return clear
     passable = clear.copy()
     reach = int(math.ceil(radius_m / known.resolution_m)) + 1
     r, c = robot_cell
@@ -218,7 +194,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     triggers: dict[str, float | None] = {name: None for name, _, _ in criteria}
     records: list[DecisionRecord] = []
     saliency_values: list[float] = []
-    blacklist = Blacklist(spec.frontiers.blacklist_after, spec.frontiers.blacklist_radius_m / res)
+    blacklist = Blacklist(gt.grid.shape, spec.frontiers.blacklist_after, spec.frontiers.blacklist_radius_m / res)
     min_cells = max(1, int(math.ceil(spec.frontiers.min_size_m / res)))
     rng = np.random.default_rng(spec.seed)
     unreachable_total = 0
@@ -253,7 +229,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
                 cell = snap_to_reachable(f, finite)
                 if cell is None:
                     unreachable += 1
-                elif not blacklist.blocks(cell):
+                elif not blacklist.blocks(f.centroid_cell, cell):
                     frontiers.append(Frontier(len(frontiers), f.cells, cell, f.size))
             unreachable_total += unreachable
             timings["snap"] += time.perf_counter() - t
@@ -305,9 +281,10 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             timings["simulate"] += time.perf_counter() - t
             obs = step.observation
             reached = bool(step.info.get("reached"))
-            if reached and not step.info.get("goal_seen", False):
-                blacklist.ban(goal.cell)
-            elif not reached:
+            unseen = unseen_part(obs.known, chosen_cells, goal.cell, blacklist.radius_cells) if reached else None
+            if unseen is not None and len(unseen):
+                blacklist.ban(goal.cell, unseen)
+            elif not reached and not step.info.get("goal_seen", False):
                 blacklist.fail(goal.cell)
             record = DecisionRecord(decision, obs.time_s, obs.distance_m, recorder.last_coverage, len(frontiers),
                                     unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached)
@@ -344,7 +321,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         wall_time_s=time.perf_counter() - wall0,
         decisions=decision,
         unreachable_skipped=unreachable_total,
-        blacklisted=len(blacklist.cells),
+        blacklisted=blacklist.count,
         timings_s=dict(timings),
         config=spec.raw,
         trajectory=np.array(trajectory, dtype=np.float64).reshape(-1, 2),

@@ -52,3 +52,13 @@ def test_time_budget_in_record_mode_only_records(tmp_path):
                      "termination.time_budget.mode=record")
     assert result.status == "frontiers_exhausted"
     assert result.triggers["time_budget"] >= 120 and result.sim_time_s > result.triggers["time_budget"]
+
+
+@pytest.mark.slow
+def test_a_large_plan_that_starts_in_an_open_hall_is_explored_to_the_end(tmp_path):
+    # The first scan in the hall leaves one ring-shaped frontier at the edge of the sensor's range,
+    # and the building has slots inside thick walls that the robot can see into but not enter.
+    result = episode(tmp_path, "map=kth_50010535_PLAN2", "seed=0")
+    assert result.status == "frontiers_exhausted", result.reason
+    assert result.final_coverage >= 0.99
+    assert result.decisions > 100

@@ -1,7 +1,8 @@
 import numpy as np
 
 from conftest import grid_from_rows
-from explorekit.frontiers import detect_frontiers, frontier_mask, snap_to_reachable
+from explorekit.frontiers import detect_frontiers, frontier_mask, snap_to_reachable, unseen_part
+from explorekit.grid import CellState
 
 
 def test_frontier_cells_are_free_cells_8_adjacent_to_unknown():
@@ -57,3 +58,30 @@ def test_snap_moves_the_centroid_to_the_nearest_reachable_cell():
     reachable[3, 6] = True
     assert snap_to_reachable(frontier, reachable) == (3, 6)
     assert snap_to_reachable(frontier, np.zeros(grid.shape, dtype=bool)) is None
+
+
+def test_an_arc_is_snapped_from_its_centroid_cell_not_from_its_mean():
+    # A disc of known free space in unknown space, as after the first scan in an open hall: the ring's
+    # mean is the disc's centre, where a goal would reveal nothing.
+    size, radius = 41, 15
+    rr, cc = np.mgrid[:size, :size]
+    grid = grid_from_rows(["?" * size] * size)
+    grid.data[(rr - 20) ** 2 + (cc - 20) ** 2 <= radius**2] = CellState.FREE
+    (ring,) = detect_frontiers(grid)
+    assert np.allclose(ring.cells.mean(axis=0), (20, 20), atol=0.5)
+    goal = snap_to_reachable(ring, grid.free)
+    assert goal == ring.centroid_cell
+    assert np.hypot(goal[0] - 20, goal[1] - 20) > radius - 1.5
+
+
+def test_unseen_part_holds_only_the_chain_cells_near_the_goal_that_still_border_unknown():
+    grid = grid_from_rows([
+        "????????????????????",
+        "....................",
+        "....................",
+    ])
+    (chain,) = detect_frontiers(grid)
+    assert len(unseen_part(grid, chain.cells, (2, 3), radius_cells=2)) == 5  # row 1, columns 1 to 5
+    grid.data[0, :10] = CellState.OCCUPIED  # the part near the goal has been seen, the far end has not
+    assert len(unseen_part(grid, chain.cells, (2, 3), radius_cells=2)) == 0
+    assert {tuple(c) for c in unseen_part(grid, chain.cells, (2, 16), radius_cells=2)} == {(1, c) for c in range(14, 19)}

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
-from explorekit.maps import GroundTruthMap
+from explorekit.maps import GroundTruthMap, traversable_mask
 from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
 from explorekit.sensing import LidarConfig, integrate_scan, simulate_scan
 from explorekit.validation import check_range
@@ -55,7 +55,11 @@ class Grid2DSimulator:
 
     ``step`` ends early, with ``goal_seen`` True, once none of ``goal.frontier_cells`` borders
     unknown space any more: the frontier has been seen, so driving on would waste time.
-    It ends with ``blocked`` True when a scan reveals a wall on the rest of the path.
+    It ends with ``blocked`` True when a scan reveals a wall on the rest of the path, or when the
+    next cell of the path is too narrow for the robot in the ground truth, beyond the footprint it
+    stands on. The planner only knows the walls it has seen, so it may route the robot into a slot
+    (the inside of a thick wall, say) whose far walls are still unknown; a real robot would stop
+    there rather than squeeze in and get stuck.
     """
 
     name: ClassVar[str] = "grid2d"
@@ -67,6 +71,7 @@ class Grid2DSimulator:
         self.lidar = config.lidar
         self.robot_radius_m = config.robot_radius_m
         self._occupied = np.ascontiguousarray(ground_truth.grid.occupied)
+        self._fits = traversable_mask(ground_truth.grid, config.robot_radius_m)
         self._known = unknown_like(ground_truth.grid)
         self._pose = Pose2D(0.0, 0.0, 0.0)
         self._time = 0.0
@@ -127,7 +132,15 @@ class Grid2DSimulator:
         since_scan = 0.0
         info: dict[str, Any] = {"reached": False, "blocked": False, "goal_seen": False}
         truncated = False
+        start_cell = np.asarray(goal.path[0])
+        escape = self.robot_radius_m / grid.resolution_m + 1.0
         for i in range(1, len(points)):
+            cell = goal.path[i]
+            if not self._fits[cell[0], cell[1]] and math.dist(cell, start_cell) > escape:
+                if since_scan > 0.0:
+                    self._scan()
+                info["blocked"] = True
+                break
             seg = points[i] - points[i - 1]
             length = float(math.hypot(seg[0], seg[1]))
             if length == 0.0:

@@ -1,0 +1,41 @@
+"""The grid2d simulator's motion: it never drives the robot where the robot does not fit."""
+
+import numpy as np
+
+from conftest import grid_from_rows
+from explorekit.grid import CellState, Pose2D
+from explorekit.maps import GroundTruthMap, traversable_mask
+from explorekit.protocols import Goal
+from explorekit_grid2d.simulator import Grid2DConfig, Grid2DSimulator
+
+
+def _slot_building() -> GroundTruthMap:
+    """An open room with a slot two cells wide (the inside of a thick wall) leading off it."""
+    rows = ["#" * 40] + ["#" + "." * 38 + "#" for _ in range(28)] + ["#" * 40]
+    grid = grid_from_rows(rows)
+    grid.data[10, 20:] = CellState.OCCUPIED
+    grid.data[13, 20:] = CellState.OCCUPIED
+    return GroundTruthMap("slot", grid)
+
+
+def test_the_robot_stops_at_the_mouth_of_a_slot_too_narrow_for_it():
+    gt = _slot_building()
+    sim = Grid2DSimulator(Grid2DConfig(), gt)
+    start = gt.grid.cell_to_world(11, 8)
+    sim.reset(seed=0, start=Pose2D(start[0], start[1], 0.0))
+    path = np.array([(11, c) for c in range(8, 36)])
+    step = sim.step(Goal(0, (11, 35), 0.0, {}, path=path))
+    assert step.info["blocked"] and not step.info["reached"]
+    row, col = gt.grid.world_to_cell(step.observation.pose.x, step.observation.pose.y)
+    assert traversable_mask(gt.grid, sim.robot_radius_m)[row, col]
+    assert col < 20
+
+
+def test_a_path_through_open_space_is_driven_to_its_end():
+    gt = _slot_building()
+    sim = Grid2DSimulator(Grid2DConfig(), gt)
+    start = gt.grid.cell_to_world(20, 5)
+    sim.reset(seed=0, start=Pose2D(start[0], start[1], 0.0))
+    path = np.array([(20, c) for c in range(5, 30)])
+    step = sim.step(Goal(0, (20, 29), 0.0, {}, path=path))
+    assert step.info["reached"] and not step.info["blocked"]
