@@ -23,6 +23,7 @@ from explorekit import sweep_progress
 from explorekit.results import RESULT_FILE, failed_result, write_result
 
 IGNORED_FOR_KEY = ("output_dir", "tracking", "runner")
+CODE_ROOTS = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "plugins")
 
 
 @dataclass(frozen=True)
@@ -48,9 +49,12 @@ def config_key(raw: dict[str, Any]) -> str:
 
     That includes the bytes of every classifier checkpoint the config names (``null`` → the shipped
     one): a retrained checkpoint at the same path makes a new configuration, so a rerun does not skip it.
+    It also includes ``code_digest()``: after a change to the engine or a bundled plugin, a sweep reruns
+    its jobs instead of reusing results that the old code produced.
     """
     relevant = {k: v for k, v in raw.items() if k not in IGNORED_FOR_KEY}
     relevant["checkpoint_files"] = {where: _file_digest(path) for where, path in _checkpoints(relevant, "")}
+    relevant["code"] = code_digest(CODE_ROOTS)
     return hashlib.sha256(json.dumps(relevant, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -66,6 +70,16 @@ def _checkpoints(node: Any, where: str) -> list[tuple[str, Path]]:
         else:
             found += _checkpoints(value, f"{where}.{key}" if where else str(key))
     return found
+
+
+@functools.lru_cache(maxsize=4)
+def code_digest(roots: tuple[Path, ...]) -> str:
+    """A hash of every Python source file under ``roots`` (names and bytes), computed once per process."""
+    digest = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _file_digest(path: Path) -> str:

@@ -17,74 +17,89 @@ import numpy as np
 SQRT2 = math.sqrt(2.0)
 _NEIGHBOURS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)], dtype=np.int64)
 _COSTS = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
+# Cell states of the search: blocked, passable and not yet settled, settled; the start is settled
+# without being passable when the robot stands off the passable cells.
+_BLOCKED, _OPEN, _SETTLED, _SETTLED_SOURCE = 0, 1, 2, 3
+_PASSABLE = np.array([False, True, True, False])
 
 
 class PlanningError(RuntimeError):
     """A path that cannot be extracted: the goal is unreachable in the distance field."""
 
 
-@numba.njit(cache=True, nogil=True)
-def _push(buckets, sizes, which, node):  # pragma: no cover - compiled
-    if sizes[which] == buckets[which].shape[0]:
-        grown = np.empty(2 * buckets[which].shape[0], dtype=np.int32)
-        grown[: sizes[which]] = buckets[which][: sizes[which]]
-        buckets[which] = grown
-    buckets[which][sizes[which]] = node
-    sizes[which] += 1
+@numba.njit(cache=True, nogil=True, inline="always")
+def _relax(state, dist, queue, sizes, count, node, d, steps, side_a, side_b):  # pragma: no cover - compiled
+    for k in range(8):
+        nb = node + steps[k]
+        if state[nb] != _OPEN:
+            continue
+        if k >= 4:
+            if not (_PASSABLE[state[node + side_a[k]]] and _PASSABLE[state[node + side_b[k]]]):
+                continue
+            nd = d + SQRT2
+        else:
+            nd = d + 1.0
+        old = dist[nb]
+        if nd < old:
+            dist[nb] = nd
+            level = int(nd)
+            # A cell sits in the bucket of its distance's integer part; it needs a new entry only
+            # when that part changes, so each bucket holds at most one entry per cell.
+            if old == np.inf or level != int(old):
+                which = level % 3
+                queue[which * count + sizes[which]] = nb
+                sizes[which] += 1
 
 
 @numba.njit(cache=True, nogil=True)
-def _bucket_dijkstra(passable, start_r, start_c):  # pragma: no cover - compiled
+def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1):  # pragma: no cover - compiled
     # Dial's buckets of width 1, the smallest step cost: a cell settled from bucket k relaxes its
     # neighbours into bucket k+1 or k+2 (steps cost 1 or √2), so no cell of bucket k can improve
     # another of the same bucket and each bucket may be scanned in any order. Exact Dijkstra
-    # distances, no heap, three rotating buckets.
-    height, width = passable.shape
-    pw = width + 2
-    grid = np.zeros((height + 2) * pw, dtype=np.bool_)
-    for r in range(height):
-        for c in range(width):
-            grid[(r + 1) * pw + c + 1] = passable[r, c]
-    dist = np.full((height + 2) * pw, np.inf)
-    settled = np.zeros((height + 2) * pw, dtype=np.bool_)
+    # distances, no heap, three rotating buckets. The search runs on the crop [r0:r1, c0:c1] that
+    # holds every passable cell and the start, framed by one blocked cell so that no step needs a
+    # bounds check.
+    h, w = r1 - r0, c1 - c0
+    pw = w + 2
+    state = np.zeros((h + 2) * pw, dtype=np.uint8)
+    count = 1
+    for r in range(h):
+        base = (r + 1) * pw + 1
+        for c in range(w):
+            if passable[r0 + r, c0 + c]:
+                state[base + c] = _OPEN
+                count += 1
+    dist = np.full((h + 2) * pw, np.inf)
     steps = np.array([-pw, pw, -1, 1, -pw - 1, -pw + 1, pw - 1, pw + 1])
-    sides_a = np.array([0, 0, 0, 0, -pw, -pw, pw, pw])
-    sides_b = np.array([0, 0, 0, 0, -1, 1, -1, 1])
-    costs = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
-    buckets = [np.empty(1024, dtype=np.int32) for _ in range(3)]
+    side_a = np.array([0, 0, 0, 0, -pw, -pw, pw, pw])
+    side_b = np.array([0, 0, 0, 0, -1, 1, -1, 1])
+    queue = np.empty(3 * count, dtype=np.int32)
     sizes = np.zeros(3, dtype=np.int64)
-    source = (start_r + 1) * pw + start_c + 1
+    source = (start_r - r0 + 1) * pw + start_c - c0 + 1
     dist[source] = 0.0
-    _push(buckets, sizes, 0, source)
+    state[source] = _SETTLED if state[source] == _OPEN else _SETTLED_SOURCE
+    _relax(state, dist, queue, sizes, count, source, 0.0, steps, side_a, side_b)
     level = 0
-    pending = 1
+    pending = sizes[1] + sizes[2]
     while pending:
+        level += 1
         which = level % 3
+        offset = which * count
         i = 0
         while i < sizes[which]:
-            node = buckets[which][i]
+            node = queue[offset + i]
             i += 1
-            if settled[node] or int(dist[node]) != level:
+            if state[node] != _OPEN:
                 continue
-            settled[node] = True
-            d = dist[node]
-            for k in range(8):
-                nb = node + steps[k]
-                if not grid[nb] or settled[nb]:
-                    continue
-                if k >= 4 and not (grid[node + sides_a[k]] and grid[node + sides_b[k]]):
-                    continue
-                nd = d + costs[k]
-                if nd < dist[nb]:
-                    dist[nb] = nd
-                    _push(buckets, sizes, int(nd) % 3, nb)
-        pending = sizes[(level + 1) % 3] + sizes[(level + 2) % 3]
+            state[node] = _SETTLED
+            _relax(state, dist, queue, sizes, count, node, dist[node], steps, side_a, side_b)
         sizes[which] = 0
-        level += 1
-    out = np.empty((height, width))
-    for r in range(height):
-        for c in range(width):
-            out[r, c] = dist[(r + 1) * pw + c + 1]
+        pending = sizes[(level + 1) % 3] + sizes[(level + 2) % 3]
+    out = np.full(passable.shape, np.inf)
+    for r in range(h):
+        base = (r + 1) * pw + 1
+        for c in range(w):
+            out[r0 + r, c0 + c] = dist[base + c]
     return out
 
 
@@ -97,7 +112,11 @@ def distance_field(passable: np.ndarray, start: tuple[int, int], resolution_m: f
     r, c = start
     if not (0 <= r < height and 0 <= c < width):
         raise PlanningError(f"start cell {start} is outside the grid {passable.shape}")
-    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c) * resolution_m
+    rows = np.flatnonzero(passable.any(axis=1))
+    cols = np.flatnonzero(passable.any(axis=0))
+    r0, r1 = (min(r, rows[0]), max(r, rows[-1]) + 1) if rows.size else (r, r + 1)
+    c0, c1 = (min(c, cols[0]), max(c, cols[-1]) + 1) if cols.size else (c, c + 1)
+    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c, r0, r1, c0, c1) * resolution_m
 
 
 @numba.njit(cache=True, nogil=True)

@@ -129,6 +129,22 @@ def test_config_key_follows_the_checkpoint_bytes_not_only_its_path(tmp_path):
     assert config_key({"seed": 0, "saliency": {"name": "none"}}) != config_key({"seed": 1, "saliency": {"name": "none"}})
 
 
+def test_config_key_follows_the_engine_code(tmp_path):
+    import shutil
+
+    from explorekit.jobs import CODE_ROOTS, code_digest
+
+    copy = tmp_path / "explorekit"
+    shutil.copytree(CODE_ROOTS[0], copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    before = code_digest((copy, tmp_path / "no_plugins_here"))
+    assert before == code_digest((copy,))
+    runner = copy / "runner.py"
+    runner.write_text(runner.read_text() + "\n# a change to the engine\n")
+    code_digest.cache_clear()  # a process hashes the code once, as the code it runs does not change
+    assert code_digest((copy,)) != before
+    assert code_digest(CODE_ROOTS) != code_digest((CODE_ROOTS[0],))
+
+
 def test_labels_with_a_suffix_after_the_beta_are_ordered_and_tabulated():
     rows = [RunRow(f"r{k}", "m", label, k, "frontiers_exhausted", {"A_30": 10.0 + k})
             for k, label in enumerate(["NF+S(-2) reuse>0.05", "NF+S(-2) reuse>0.0", "NF"])]

@@ -93,3 +93,20 @@ def test_bucket_search_equals_the_heap_dijkstra_on_the_largest_bundled_map():
     expected = heap_dijkstra(passable, *cell)
     assert np.isfinite(got).sum() > 1_000_000
     assert np.array_equal(got, expected)
+
+
+def test_bucket_search_equals_the_heap_dijkstra_from_a_start_off_the_passable_cells(main_map):
+    # The search runs on the crop that holds the passable cells and the start; the start, where a
+    # noisy wall left the robot, is not passable and so blocks the diagonal steps past it.
+    from benchmarks.baselines import heap_dijkstra
+
+    passable = traversable_mask(main_map.grid, 0.2).copy()
+    passable[:200, :] = False
+    passable[:, 600:] = False
+    rows, cols = np.nonzero(passable)
+    start = (int(rows[len(rows) // 3]), int(cols[len(rows) // 3]))
+    passable[start] = False
+    got = distance_field(passable, start, 1.0)
+    assert np.isfinite(got).sum() > 10_000
+    assert np.array_equal(got, heap_dijkstra(passable, *start))
+    assert np.isinf(distance_field(np.zeros((6, 6), dtype=bool), (2, 3), 1.0)[0]).all()
