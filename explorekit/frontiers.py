@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from explorekit.cell_queries import which_bordering
 from explorekit.grid import CellState, OccupancyGrid
 
 _RING = np.ones((3, 3), dtype=np.uint8)
-_OFFSETS = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
 _SNAP_WINDOWS = (2, 5, 10, 20, 40, 80)
 
 
@@ -95,8 +95,5 @@ def unseen_part(known: OccupancyGrid, cells: np.ndarray, goal_cell: tuple[int, i
     if len(cells) == 0:
         return cells.reshape(0, 2)
     d = np.hypot(cells[:, 0] - goal_cell[0], cells[:, 1] - goal_cell[1])
-    near = cells[d <= d.min() + radius_cells].astype(np.int64)
-    height, width = known.shape
-    rows = np.clip(near[:, 0:1] + _OFFSETS[:, 0], 0, height - 1)
-    cols = np.clip(near[:, 1:2] + _OFFSETS[:, 1], 0, width - 1)
-    return near[np.any(known.data[rows, cols] == CellState.UNKNOWN, axis=1)]
+    near = cells[d <= d.min() + radius_cells]
+    return near[which_bordering(known.data, near, CellState.UNKNOWN)]

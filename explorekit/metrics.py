@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from explorekit.grid import CellState
+
 A_LEVELS: tuple[int, ...] = (30, 50, 70, 90, 95, 99)
 
 
@@ -64,3 +66,23 @@ def coverage(known_free: np.ndarray, reachable: np.ndarray, reachable_cells: int
     if reachable_cells == 0:
         return 0.0
     return float(np.count_nonzero(known_free & reachable)) / reachable_cells
+
+
+class CoverageTracker:
+    """Covered cells (known free ∩ reachable), updated over the window each scan may have changed.
+
+    A noisy scan may turn a free cell occupied, so coverage can also go down.
+    """
+
+    def __init__(self, reachable: np.ndarray) -> None:
+        self.reachable = np.asarray(reachable, dtype=bool)
+        self.covered_mask = np.zeros_like(self.reachable)
+        self.covered = 0
+        self.total = int(self.reachable.sum())
+
+    def update(self, known: np.ndarray, window: tuple[slice, slice]) -> float:
+        """Recount the covered cells of ``known`` (the grid's cell states) inside ``window``; the fraction."""
+        now = (known[window] == CellState.FREE) & self.reachable[window]
+        self.covered += int(now.sum()) - int(self.covered_mask[window].sum())
+        self.covered_mask[window] = now
+        return self.covered / self.total if self.total else 0.0

@@ -12,7 +12,7 @@ import resource
 import time
 import traceback
 from collections import defaultdict
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +26,7 @@ from explorekit.grid import CellState, OccupancyGrid, Pose2D
 from explorekit.map_image import save_final_map
 from explorekit.maps import GroundTruthMap, default_start, reachable_area, validate_start
 from explorekit.map_index import MapIndex
-from explorekit.metrics import CurveRecorder
+from explorekit.metrics import CoverageTracker, CurveRecorder
 from explorekit.planning import distance_field, extract_path
 from explorekit.plugins import Registry, default_registry
 from explorekit.protocols import DecisionContext, DecisionState, Goal
@@ -36,25 +36,6 @@ from explorekit.saliency import SaliencyMap
 
 class PluginFailure(RuntimeError):
     """A plugin broke its contract during a run; the message names the plugin."""
-
-
-@dataclass
-class CoverageTracker:
-    """Covered cells (known free ∩ reachable), updated over the window each scan may have changed."""
-
-    reachable: np.ndarray
-    covered_mask: np.ndarray = field(init=False)
-    covered: int = 0
-
-    def __post_init__(self) -> None:
-        self.covered_mask = np.zeros_like(self.reachable)
-        self.total = int(self.reachable.sum())
-
-    def update(self, known_free_window: np.ndarray, window: tuple[slice, slice]) -> float:
-        now = known_free_window & self.reachable[window]
-        self.covered += int(now.sum()) - int(self.covered_mask[window].sum())
-        self.covered_mask[window] = now
-        return self.covered / self.total if self.total else 0.0
 
 
 def _check_goal(goal: Any, frontiers: list[Frontier], strategy: str) -> Goal:
@@ -180,7 +161,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     def on_scan(event: Any) -> None:
         if index is not None:
             index.mark(event.window)
-        cov = tracker.update(event.known.data[event.window] == CellState.FREE, event.window)
+        cov = tracker.update(event.known.data, event.window)
         recorder.record(event.time_s, event.distance_m, cov)
         trajectory.append((event.pose.x, event.pose.y))
         hook.explorekit_scan(event=event)

@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from explorekit.cell_queries import any_bordering, any_in_state
 from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
 from explorekit.maps import GroundTruthMap, traversable_mask
 from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
@@ -41,9 +42,6 @@ class Grid2DConfig:
         check_range("simulator.turn_rate_dps", self.turn_rate_dps, low=0.0, low_open=True)
         check_range("simulator.scan_every_m", self.scan_every_m, low=0.0, low_open=True)
         check_range("simulator.max_time_s", self.max_time_s, low=0.0, low_open=True)
-
-
-_RING = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
 
 
 def _angle_diff(a: float, b: float) -> float:
@@ -111,53 +109,53 @@ class Grid2DSimulator:
     def _frontier_seen(self, cells: np.ndarray | None) -> bool:
         if cells is None or len(cells) == 0:
             return False
-        data = self._known.data
-        rows = np.clip(cells[:, 0:1] + _RING[:, 0], 0, data.shape[0] - 1)
-        cols = np.clip(cells[:, 1:2] + _RING[:, 1], 0, data.shape[1] - 1)
-        return not bool(np.any(data[rows, cols] == CellState.UNKNOWN))
+        return not any_bordering(self._known.data, cells, CellState.UNKNOWN)
 
     def _blocked(self, cells: np.ndarray) -> bool:
-        return bool(np.any(self._known.data[cells[:, 0], cells[:, 1]] == CellState.OCCUPIED))
+        return any_in_state(self._known.data, cells, CellState.OCCUPIED)
 
     def step(self, goal: Goal) -> StepResult:
         """Drive along ``goal.path`` (cells from the robot to the goal), scanning on the way."""
         if goal.path is None or len(goal.path) == 0:
             raise ValueError("grid2d.step needs a goal with a non-empty path")
         grid = self._known
-        points = np.array([grid.cell_to_world(r, c) for r, c in goal.path], dtype=np.float64)
-        points[0] = (self._pose.x, self._pose.y)
+        path = np.asarray(goal.path, dtype=np.int64)
+        # Cell centres as in OccupancyGrid.cell_to_world, as Python floats for the loop below.
+        xs = (grid.origin.x + (path[:, 1] + 0.5) * grid.resolution_m).tolist()
+        ys = (grid.origin.y + (grid.shape[0] - path[:, 0] - 0.5) * grid.resolution_m).tolist()
+        xs[0], ys[0] = self._pose.x, self._pose.y
         speed = self.config.speed_mps
         turn_rate = math.radians(self.config.turn_rate_dps)
         lookahead = max(1, int(round(0.5 / grid.resolution_m)))
         since_scan = 0.0
         info: dict[str, Any] = {"reached": False, "blocked": False, "goal_seen": False}
         truncated = False
-        start_cell = np.asarray(goal.path[0])
         escape = self.robot_radius_m / grid.resolution_m + 1.0
-        for i in range(1, len(points)):
-            cell = goal.path[i]
-            if not self._fits[cell[0], cell[1]] and math.dist(cell, start_cell) > escape:
+        near_start = np.hypot(path[:, 0] - path[0, 0], path[:, 1] - path[0, 1]) <= escape
+        fits = (self._fits[path[:, 0], path[:, 1]] | near_start).tolist()
+        last = len(path) - 1
+        for i in range(1, len(path)):
+            if not fits[i]:
                 if since_scan > 0.0:
                     self._scan()
                 info["blocked"] = True
                 break
-            seg = points[i] - points[i - 1]
-            length = float(math.hypot(seg[0], seg[1]))
+            length = math.hypot(xs[i] - xs[i - 1], ys[i] - ys[i - 1])
             if length == 0.0:
                 continue
-            ahead = points[min(len(points) - 1, i - 1 + lookahead)] - points[i - 1]
-            heading = math.atan2(ahead[1], ahead[0])
+            ahead = min(last, i - 1 + lookahead)
+            heading = math.atan2(ys[ahead] - ys[i - 1], xs[ahead] - xs[i - 1])
             self._time += _angle_diff(heading, self._pose.theta) / turn_rate + length / speed
             self._distance += length
-            self._pose = Pose2D(float(points[i][0]), float(points[i][1]), heading)
+            self._pose = Pose2D(xs[i], ys[i], heading)
             since_scan += length
-            if since_scan + 1e-9 >= self.config.scan_every_m or i == len(points) - 1:
+            if since_scan + 1e-9 >= self.config.scan_every_m or i == last:
                 since_scan = 0.0
                 self._scan()
                 if self._frontier_seen(goal.frontier_cells):
                     info["goal_seen"] = True
                     break
-                if self._blocked(goal.path[i:]):
+                if self._blocked(path[i:]):
                     info["blocked"] = True
                     break
             if self._time >= self.config.max_time_s:
