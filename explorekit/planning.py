@@ -52,13 +52,13 @@ def _relax(state, dist, queue, sizes, count, node, d, steps, side_a, side_b):  #
 
 
 @numba.njit(cache=True, nogil=True)
-def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1):  # pragma: no cover - compiled
+def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1, scale):  # pragma: no cover - compiled
     # Dial's buckets of width 1, the smallest step cost: a cell settled from bucket k relaxes its
     # neighbours into bucket k+1 or k+2 (steps cost 1 or √2), so no cell of bucket k can improve
     # another of the same bucket and each bucket may be scanned in any order. Exact Dijkstra
     # distances, no heap, three rotating buckets. The search runs on the crop [r0:r1, c0:c1] that
     # holds every passable cell and the start, framed by one blocked cell so that no step needs a
-    # bounds check.
+    # bounds check. Distances are in cells; the output is scaled by ``scale`` (metres per cell).
     h, w = r1 - r0, c1 - c0
     pw = w + 2
     state = np.zeros((h + 2) * pw, dtype=np.uint8)
@@ -99,7 +99,7 @@ def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1):  # pragma: no 
     for r in range(h):
         base = (r + 1) * pw + 1
         for c in range(w):
-            out[r0 + r, c0 + c] = dist[base + c]
+            out[r0 + r, c0 + c] = dist[base + c] * scale
     return out
 
 
@@ -116,7 +116,7 @@ def distance_field(passable: np.ndarray, start: tuple[int, int], resolution_m: f
     cols = np.flatnonzero(passable.any(axis=0))
     r0, r1 = (min(r, rows[0]), max(r, rows[-1]) + 1) if rows.size else (r, r + 1)
     c0, c1 = (min(c, cols[0]), max(c, cols[-1]) + 1) if cols.size else (c, c + 1)
-    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c, r0, r1, c0, c1) * resolution_m
+    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c, r0, r1, c0, c1, float(resolution_m))
 
 
 @numba.njit(cache=True, nogil=True)
