@@ -4,7 +4,8 @@ The component timings use a mid-exploration map of kth_50052750 (the known grid 
 reached 50 % coverage), so they measure what a decision really costs. References, in the same run
 on the same input: a per-beam numpy ray march (``baselines.numpy_ray_march``), the binary-heap
 Dijkstra (``baselines.heap_dijkstra``) and the full-grid frontier detection and inflation that
-``map_index.MapIndex`` replaces. Whole episodes: NF (3 seeds), and NF+S(−2) with Grad-CAM saliency
+``map_index.MapIndex`` replaces. The distance field also runs on the largest map, fully known (its
+worst case). Whole episodes: NF (3 seeds), and NF+S(−2) with Grad-CAM saliency
 at every decision (the largest map's profile is in ``bench_scaling``).
 """
 
@@ -117,6 +118,7 @@ def measure() -> dict[str, Any]:
             "distance_field_heap_reference_ms": median_ms(lambda: heap_dijkstra(passable, *cell), 10),
             "snapshot_known_cells": int(np.count_nonzero(known.data != -1)),
         }
+        results.update(largest_known_map())
         results["raycast_speedup_vs_numpy"] = results["raycast_360_numpy_reference_ms"] / results["raycast_360_ms"]
         results["distance_field_speedup_vs_heap"] = results["distance_field_heap_reference_ms"] / results["distance_field_ms"]
         episodes = []
@@ -129,6 +131,24 @@ def measure() -> dict[str, Any]:
         cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam"])
         results["nf_s_minus2_gradcam"] = _episode_row(run_episode(cfg, Path(tmp) / "nf_s_minus2"))
     return results
+
+
+def largest_known_map() -> dict[str, Any]:
+    """The distance field's worst case: the largest bundled map, every cell known, from its default start."""
+    from explorekit.maps import default_start, load_map_server
+    from explorekit_maps.sources import bundled_maps
+
+    name = "kth_50015847"
+    gt = load_map_server(bundled_maps()[name], name)
+    passable = traversable_mask(gt.grid, 0.2)
+    start = default_start(gt, 0.2)
+    cell = gt.grid.world_to_cell(start.x, start.y)
+    return {
+        "largest_map": name,
+        "largest_reachable_cells": int(np.isfinite(distance_field(passable, cell, 0.1)).sum()),
+        "distance_field_largest_known_ms": median_ms(lambda: distance_field(passable, cell, 0.1), 10),
+        "distance_field_largest_heap_ms": median_ms(lambda: heap_dijkstra(passable, *cell), 3),
+    }
 
 
 def _episode_row(result: Any) -> dict[str, Any]:

@@ -1,12 +1,10 @@
 """How each component's cost per decision grows with the building: one NF+S(−2) Grad-CAM episode per bundled map.
 
 For every bundled map (256×786 up to 883×2653 cells) it runs seed 0 of NF+S(−2) with Grad-CAM
-saliency at every decision, for at most ``MAX_DECISIONS`` decisions (the four large plans need thousands,
-which would make the suite last an hour), and divides each component's wall time by the number of
-decisions. A
-least-squares line through log(ms per decision) against log(reachable cells) gives each
-component's exponent: 1 is linear in the building's size. A second fit uses the cells covered when the
-episode stopped, which is what a capped episode's decisions actually worked on. The plot is ``benchmarks/scaling.png``.
+saliency at every decision, to the end of the episode, and divides each component's wall time by the
+number of decisions. A least-squares line through log(ms per decision) against log(reachable cells)
+gives each component's exponent: 1 is linear in the building's size. A second fit uses the cells
+covered when the episode stopped. The plot is ``benchmarks/scaling.png``.
 """
 
 from __future__ import annotations
@@ -25,7 +23,6 @@ from explorekit_maps.sources import bundled_maps
 
 COMPONENTS = ("inflate", "frontiers", "distance", "snap", "saliency", "termination", "strategy", "simulate")
 PLOT = Path(__file__).parent / "scaling.png"
-MAX_DECISIONS = 250
 
 
 def fit_exponent(cells: list[float], ms: list[float]) -> float | None:
@@ -46,7 +43,7 @@ def measure() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         for name in sorted(bundled_maps()):
             cfg = compose([f"map={name}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
-                           f"runner.max_decisions={MAX_DECISIONS}", "runner.overlay_every=0"])
+                           "runner.overlay_every=0"])
             result = run_episode(cfg, Path(tmp) / name)
             maps.append({
                 "map": name, "status": result.status, "decisions": result.decisions,
@@ -63,7 +60,7 @@ def measure() -> dict[str, Any]:
     exponents_covered = {k: fit_exponent(covered, [m["ms_per_decision"][k] for m in maps]) for k in COMPONENTS}
     _plot(maps)
     return {"episodes": maps, "exponents": exponents, "exponents_vs_covered_cells": exponents_covered,
-            "plot": PLOT.name, "max_decisions": MAX_DECISIONS}
+            "plot": PLOT.name}
 
 
 def _shape(name: str) -> tuple[int, int]:

@@ -51,6 +51,11 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
         if "distance_field_heap_reference_ms" in engine:
             out.append(("the same, binary-heap Dijkstra (reference)", f"{engine['distance_field_heap_reference_ms']:.2f} ms",
                         f"{engine['distance_field_speedup_vs_heap']:.1f}× slower"))
+        if "distance_field_largest_known_ms" in engine:
+            out.append((f"one distance field on the whole largest map, fully known ({engine['largest_map']}, "
+                        f"{engine['largest_reachable_cells']} reachable cells; the worst case)",
+                        f"{engine['distance_field_largest_known_ms']:.1f} ms",
+                        f"≤ 100 ms (heap: {engine['distance_field_largest_heap_ms']:.0f} ms)"))
     scaling = report.get("bench_scaling")
     if scaling:
         largest = max(scaling["episodes"], key=lambda m: m["reachable_cells"])
@@ -121,8 +126,8 @@ def profiles(report: dict[str, Any]) -> str:
         episode = {**largest, "timings_s": {k: v * largest["decisions"] / 1000 for k, v in largest["ms_per_decision"].items()}}
         lines += profile(f"NF+S(−2), Grad-CAM at every decision, {largest['map']} (the largest map), seed 0", episode)
         covered = scaling.get("exponents_vs_covered_cells", {})
-        lines += [f"**Scaling** (`bench_scaling`, one NF+S(−2) Grad-CAM episode per bundled map, at most "
-                  f"{scaling.get('max_decisions', '?')} decisions; `scaling.png`): fitted exponent of ms per decision "
+        lines += ["**Scaling** (`bench_scaling`, one whole NF+S(−2) Grad-CAM episode per bundled map; "
+                  "`scaling.png`): fitted exponent of ms per decision "
                   "against reachable cells, and against the cells covered when the episode stopped.", "",
                   "| component | exponent (reachable) | exponent (covered) |", "|---|---|---|"]
         lines += [f"| {COMPONENT_NAMES.get(k, k)} | {v:.2f} | {covered.get(k) or float('nan'):.2f} |"

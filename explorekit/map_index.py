@@ -44,6 +44,8 @@ class MapIndex:
     def mark(self, window: tuple[slice, slice]) -> None:
         """Note that the cells in ``window`` (row and column slices) may have changed."""
         rows, cols = window
+        if rows.start >= rows.stop or cols.start >= cols.stop:
+            return
         self._dirty[rows.start // BLOCK : (rows.stop - 1) // BLOCK + 1, cols.start // BLOCK : (cols.stop - 1) // BLOCK + 1] = True
 
     def refresh(self) -> None:

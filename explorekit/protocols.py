@@ -93,8 +93,10 @@ class Observation:
 class ScanEvent:
     """One integrated scan: the clock, the pose, the live known grid and the window it may have changed.
 
-    The runner's incremental frontier and traversability updates (``map_index``) rely on it: a simulator
-    changes known cells only inside ``window``, and keeps updating the same ``known`` grid in place.
+    The runner's incremental frontier and traversability updates (``map_index``) and its coverage
+    count rely on it: a simulator changes known cells only inside ``window``, and keeps updating the
+    same ``known`` grid in place. A tight window (``grid2d`` sends the bounding box of the cells the
+    scan changed, empty when none did) keeps that work small.
     """
 
     time_s: float

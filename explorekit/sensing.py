@@ -134,7 +134,9 @@ def cast_rays(blocking, r0, c0, angles, max_range):  # pragma: no cover - compil
 
 @numba.njit(cache=True, nogil=True)
 def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pragma: no cover - compiled
-    """Update ``known`` in place from one scan; returns the number of cells whose state changed.
+    """Update ``known`` in place from one scan; returns the number of cells whose state changed and
+    the bounding box of those cells, ``(count, row_start, row_stop, col_start, col_stop)`` (all zero when
+    none changed), so that what depends on the map need only look there.
 
     Cells a beam fully crosses before its measured range become free. A return marks the wall
     cell it came from (``hit_cells``) occupied; range noise that ends the beam more than a cell
@@ -143,6 +145,7 @@ def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pr
     """
     height, width = known.shape
     changed = 0
+    top, bottom, left, right = height, 0, width, 0
     for i in range(angles.shape[0]):
         if not valid[i]:
             continue
@@ -156,11 +159,13 @@ def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pr
                 if known[r, c] != OCCUPIED:
                     known[r, c] = OCCUPIED
                     changed += 1
+                    top, bottom, left, right = min(top, r), max(bottom, r + 1), min(left, c), max(right, c + 1)
                 break
             if exit_t <= measured or known[r, c] == UNKNOWN:
                 if known[r, c] != FREE:
                     known[r, c] = FREE
                     changed += 1
+                    top, bottom, left, right = min(top, r), max(bottom, r + 1), min(left, c), max(right, c + 1)
             if exit_t > measured and not hits[i]:
                 break
             entry = exit_t
@@ -170,7 +175,9 @@ def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pr
             else:
                 t_max_c += t_delta_c
                 c += step_c
-    return changed
+    if changed == 0:
+        return 0, 0, 0, 0, 0
+    return changed, top, bottom, left, right
 
 
 @numba.njit(cache=True, nogil=True)

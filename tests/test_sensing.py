@@ -65,6 +65,23 @@ def test_integrate_scan_marks_free_space_and_the_wall():
     assert known[1, 0] == CellState.OCCUPIED and known[2, 9] == CellState.OCCUPIED
 
 
+def test_integrate_scan_reports_the_bounding_box_of_the_cells_it_changed(main_map):
+    known = np.full(main_map.grid.shape, CellState.UNKNOWN, dtype=np.int8)
+    lidar = LidarConfig(noise_sigma_m=0.03)
+    rng = np.random.default_rng(1)
+    for position in [(300.5, 400.5), (303.5, 401.5), (303.5, 401.5)]:
+        before = known.copy()
+        angles = lidar.beam_angles(0.3, rng)
+        ranges, hits, valid, cells = simulate_scan(main_map.grid.occupied, position, angles, lidar, 0.1, rng)
+        count, top, bottom, left, right = integrate_scan(known, *position, angles, ranges, hits, valid, cells)
+        rows, cols = np.nonzero(known != before)
+        assert count == rows.size
+        if count:
+            assert (top, bottom, left, right) == (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1)
+        else:
+            assert (top, bottom, left, right) == (0, 0, 0, 0)
+
+
 def test_noise_is_seeded_and_dropout_drops_beams(main_map):
     occupied = np.ascontiguousarray(main_map.grid.occupied)
     lidar = LidarConfig(noise_sigma_m=0.05, dropout=0.3)

@@ -97,12 +97,8 @@ class Grid2DSimulator:
         row, col = grid.world_to_continuous(self._pose.x, self._pose.y)
         angles = self.lidar.beam_angles(self._pose.theta, self._rng)
         ranges, hits, valid, cells = simulate_scan(self._occupied, (row, col), angles, self.lidar, grid.resolution_m, self._rng)
-        integrate_scan(grid.data, row, col, angles, ranges, hits, valid, cells)
-        reach = int(math.ceil(self.lidar.range_m / grid.resolution_m)) + 1
-        window = (
-            slice(max(0, int(row) - reach), min(grid.shape[0], int(row) + reach + 1)),
-            slice(max(0, int(col) - reach), min(grid.shape[1], int(col) + reach + 1)),
-        )
+        _, top, bottom, left, right = integrate_scan(grid.data, row, col, angles, ranges, hits, valid, cells)
+        window = (slice(top, bottom), slice(left, right))
         if self._on_scan is not None:
             self._on_scan(ScanEvent(self._time, self._distance, self._pose, grid, window))
 
