@@ -61,3 +61,20 @@ def heap_dijkstra(passable, start_r, start_c):  # pragma: no cover - compiled
                 dist[nr, nc] = nd
                 heapq.heappush(heap, (nd, nr * width + nc))
     return dist
+
+
+def numpy_snap(frontier, reachable: np.ndarray) -> tuple[int, int] | None:
+    """``frontiers.snap_to_reachable`` with numpy windows: the nearest reachable cell to the centroid cell."""
+    height, width = reachable.shape
+    r0, c0 = frontier.centroid_cell
+    mr, mc = float(r0), float(c0)
+    for half in (2, 5, 10, 20, 40, 80):
+        top, left = max(0, r0 - half), max(0, c0 - half)
+        window = reachable[top : min(height, r0 + half + 1), left : min(width, c0 + half + 1)]
+        rows, cols = np.nonzero(window)
+        if rows.size:
+            d2 = (rows + top - mr) ** 2 + (cols + left - mc) ** 2
+            best = int(np.argmin(d2))
+            if d2[best] <= half * half:
+                return int(rows[best] + top), int(cols[best] + left)
+    return None

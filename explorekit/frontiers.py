@@ -5,13 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 from explorekit.cell_queries import which_bordering
 from explorekit.grid import CellState, OccupancyGrid
 
 _RING = np.ones((3, 3), dtype=np.uint8)
-_SNAP_WINDOWS = (2, 5, 10, 20, 40, 80)
+_SNAP_WINDOWS_ARRAY = np.array([2, 5, 10, 20, 40, 80], dtype=np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,21 +67,26 @@ def snap_to_reachable(frontier: Frontier, reachable: np.ndarray) -> tuple[int, i
 
     It snaps the centroid cell, which lies on the chain, not the chain's mean: the mean of an arc at the
     edge of the sensor's range lies deep inside the known area, often under the robot, and a goal there
-    would look at nothing new.
+    would look at nothing new. Ties go to the first cell in raster order.
     """
+    r, c = _snap(reachable, frontier.centroid_cell[0], frontier.centroid_cell[1], _SNAP_WINDOWS_ARRAY)
+    return None if r < 0 else (int(r), int(c))
+
+
+@numba.njit(cache=True, nogil=True)
+def _snap(reachable, r0, c0, windows):  # pragma: no cover - compiled
     height, width = reachable.shape
-    r0, c0 = frontier.centroid_cell
-    mr, mc = float(r0), float(c0)
-    for half in _SNAP_WINDOWS:
-        top, left = max(0, r0 - half), max(0, c0 - half)
-        window = reachable[top : min(height, r0 + half + 1), left : min(width, c0 + half + 1)]
-        rows, cols = np.nonzero(window)
-        if rows.size:
-            d2 = (rows + top - mr) ** 2 + (cols + left - mc) ** 2
-            best = int(np.argmin(d2))
-            if d2[best] <= half * half:
-                return int(rows[best] + top), int(cols[best] + left)
-    return None
+    for half in windows:
+        best, best_r, best_c = -1, -1, -1
+        for r in range(max(0, r0 - half), min(height, r0 + half + 1)):
+            for c in range(max(0, c0 - half), min(width, c0 + half + 1)):
+                if reachable[r, c]:
+                    d2 = (r - r0) * (r - r0) + (c - c0) * (c - c0)
+                    if best < 0 or d2 < best:
+                        best, best_r, best_c = d2, r, c
+        if best >= 0 and best <= half * half:
+            return best_r, best_c
+    return -1, -1
 
 
 def unseen_part(known: OccupancyGrid, cells: np.ndarray, goal_cell: tuple[int, int], radius_cells: float) -> np.ndarray:

@@ -85,3 +85,19 @@ def test_unseen_part_holds_only_the_chain_cells_near_the_goal_that_still_border_
     grid.data[0, :10] = CellState.OCCUPIED  # the part near the goal has been seen, the far end has not
     assert len(unseen_part(grid, chain.cells, (2, 3), radius_cells=2)) == 0
     assert {tuple(c) for c in unseen_part(grid, chain.cells, (2, 16), radius_cells=2)} == {(1, c) for c in range(14, 19)}
+
+
+def test_snap_equals_the_numpy_reference_on_every_frontier_of_a_real_partial_map(main_map):
+    from benchmarks.baselines import numpy_snap
+    from explorekit.maps import traversable_mask
+
+    known = main_map.grid.with_data(main_map.grid.data.copy())
+    rng = np.random.default_rng(3)
+    for _ in range(40):  # unknown blobs make frontiers of every shape, near walls and in the open
+        r, c = rng.integers(0, known.shape[0]), rng.integers(0, known.shape[1])
+        known.data[max(0, r - 30) : r + 30, max(0, c - 45) : c + 45] = CellState.UNKNOWN
+    frontiers = detect_frontiers(known, 5)
+    assert len(frontiers) > 30
+    for reachable in (traversable_mask(known, 0.2), traversable_mask(known, 1.5)):
+        for f in frontiers:
+            assert snap_to_reachable(f, reachable) == numpy_snap(f, reachable)
