@@ -40,6 +40,17 @@ class MapIndex:
         self.frontier = frontier_mask(known)
         self.clear = traversable_mask(known, robot_radius_m)
         self._labels = np.full(known.shape, -1, dtype=np.int32)
+        # Blocks that hold a frontier cell: the chain labelling visits only these, in raster order.
+        self._active = np.zeros_like(self._dirty)
+        self._update_active(0, height, 0, width)
+
+    def _update_active(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        b0, b1, d0, d1 = r0 // BLOCK, -(-r1 // BLOCK), c0 // BLOCK, -(-c1 // BLOCK)
+        height, width = self.frontier.shape
+        padded = np.zeros(((b1 - b0) * BLOCK, (d1 - d0) * BLOCK), dtype=bool)
+        rows, cols = slice(b0 * BLOCK, min(height, b1 * BLOCK)), slice(d0 * BLOCK, min(width, d1 * BLOCK))
+        padded[: rows.stop - rows.start, : cols.stop - cols.start] = self.frontier[rows, cols]
+        self._active[b0:b1, d0:d1] = padded.reshape(b1 - b0, BLOCK, d1 - d0, BLOCK).any(axis=(1, 3))
 
     def mark(self, window: tuple[slice, slice]) -> None:
         """Note that the cells in ``window`` (row and column slices) may have changed."""
@@ -61,11 +72,12 @@ class MapIndex:
             inner = (slice(r0 - pr0, r1 - pr0), slice(c0 - pc0, c1 - pc0))
             self.frontier[r0:r1, c0:c1] = frontier_mask(padded)[inner]
             self.clear[r0:r1, c0:c1] = traversable_mask(padded, self.robot_radius_m)[inner]
+            self._update_active(r0, r1, c0, c1)
         self._dirty[:] = False
 
     def frontiers(self, min_size_cells: int = 1) -> list[Frontier]:
         """The frontier chains, as ``detect_frontiers`` gives them, labelled over the frontier cells only."""
-        cells, starts, centroids = _chains(self.frontier, self._labels, min_size_cells)
+        cells, starts, centroids = _chains(self.frontier, self._labels, self._active, min_size_cells)
         return [
             Frontier(k, cells[starts[k] : starts[k + 1]], (int(centroids[k, 0]), int(centroids[k, 1])), int(starts[k + 1] - starts[k]))
             for k in range(len(starts) - 1)
@@ -81,32 +93,53 @@ def _find(parent, i):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def _chains(mask, labels, min_size):  # pragma: no cover - compiled
+def _row_spans(active, r, width, spans):  # pragma: no cover - compiled
+    # Column ranges of row r covered by runs of active blocks, merged, left to right; returns their count.
+    band = r // BLOCK
+    n = 0
+    for b in range(active.shape[1]):
+        if not active[band, b]:
+            continue
+        lo, hi = b * BLOCK, min(width, (b + 1) * BLOCK)
+        if n and spans[n - 1, 1] == lo:
+            spans[n - 1, 1] = hi
+        else:
+            spans[n, 0], spans[n, 1] = lo, hi
+            n += 1
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
+def _chains(mask, labels, active, min_size):  # pragma: no cover - compiled
     # Union-find over the frontier cells in raster order; ``labels`` maps a cell to its index and is
-    # reset before returning, so it stays all −1 between calls without a full-grid fill.
+    # reset before returning, so it stays all −1 between calls without a full-grid fill. Each row is
+    # read only inside the blocks that ``active`` marks as holding frontier cells.
     height, width = mask.shape
+    spans = np.empty((active.shape[1], 2), dtype=np.int64)
     count = 0
     for r in range(height):
-        for c in range(width):
-            if mask[r, c]:
-                count += 1
+        for k in range(_row_spans(active, r, width, spans)):
+            for c in range(spans[k, 0], spans[k, 1]):
+                if mask[r, c]:
+                    count += 1
     rows = np.empty(count, dtype=np.int32)
     cols = np.empty(count, dtype=np.int32)
     parent = np.empty(count, dtype=np.int64)
     n = 0
     for r in range(height):
-        for c in range(width):
-            if not mask[r, c]:
-                continue
-            rows[n], cols[n], parent[n] = r, c, n
-            labels[r, c] = n
-            for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1)):
-                nr, nc = r + dr, c + dc
-                if 0 <= nr and 0 <= nc < width and labels[nr, nc] >= 0:
-                    a, b = _find(parent, n), _find(parent, labels[nr, nc])
-                    if a != b:
-                        parent[max(a, b)] = min(a, b)
-            n += 1
+        for k in range(_row_spans(active, r, width, spans)):
+            for c in range(spans[k, 0], spans[k, 1]):
+                if not mask[r, c]:
+                    continue
+                rows[n], cols[n], parent[n] = r, c, n
+                labels[r, c] = n
+                for dr, dc in ((-1, -1), (-1, 0), (-1, 1), (0, -1)):
+                    nr, nc = r + dr, c + dc
+                    if 0 <= nr and 0 <= nc < width and labels[nr, nc] >= 0:
+                        a, b = _find(parent, n), _find(parent, labels[nr, nc])
+                        if a != b:
+                            parent[max(a, b)] = min(a, b)
+                n += 1
     for i in range(count):
         labels[rows[i], cols[i]] = -1
     # Roots are each chain's first cell in raster order, which is the order of detect_frontiers.
