@@ -9,6 +9,7 @@ covered when the episode stopped. The plot is ``benchmarks/scaling.png``.
 
 from __future__ import annotations
 
+import json
 import math
 import tempfile
 from pathlib import Path
@@ -45,6 +46,7 @@ def measure() -> dict[str, Any]:
             cfg = compose([f"map={name}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
                            "runner.overlay_every=0"])
             result = run_episode(cfg, Path(tmp) / name)
+            records = [json.loads(line) for line in (Path(tmp) / name / "decisions.jsonl").read_text().splitlines()]
             maps.append({
                 "map": name, "status": result.status, "decisions": result.decisions,
                 "shape": list(_shape(name)), "reachable_cells": round(result.reachable_m2 / 0.01),
@@ -53,6 +55,7 @@ def measure() -> dict[str, Any]:
                 "real_time_factor": result.sim_time_s / result.wall_time_s,
                 "ms_per_decision": {k: 1000 * result.timings_s.get(k, 0.0) / max(1, result.decisions) for k in COMPONENTS},
                 "peak_rss_mb": result.peak_rss_mb,
+                "frontiers_per_decision": float(np.mean([r["frontiers"] for r in records])) if records else 0.0,
             })
     cells = [m["reachable_cells"] for m in maps]
     covered = [m["covered_cells"] for m in maps]

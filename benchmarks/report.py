@@ -132,12 +132,13 @@ def profiles(report: dict[str, Any]) -> str:
                   "| component | exponent (reachable) | exponent (covered) |", "|---|---|---|"]
         lines += [f"| {COMPONENT_NAMES.get(k, k)} | {v:.2f} | {covered.get(k) or float('nan'):.2f} |"
                   for k, v in scaling["exponents"].items() if v is not None]
-        lines += ["", "| map | shape | reachable cells | covered at stop | decisions | real-time factor | ms per decision (distance / masks + chains / saliency) |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["", "| map | shape | reachable cells | covered at stop | decisions | candidate frontiers per decision | real-time factor | ms per decision (distance / masks + chains / snap / saliency) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for m in sorted(scaling["episodes"], key=lambda m: m["reachable_cells"]):
             ms = m["ms_per_decision"]
             lines.append(f"| {m['map']} | {m['shape'][0]}×{m['shape'][1]} | {m['reachable_cells']} | {m.get('covered_cells', '?')} | {m['decisions']} | "
-                         f"{m['real_time_factor']:.0f}× | {ms['distance']:.1f} / {ms['inflate'] + ms['frontiers']:.1f} / {ms['saliency']:.1f} |")
+                         f"{m.get('frontiers_per_decision', float('nan')):.1f} | {m['real_time_factor']:.0f}× | {ms['distance']:.1f} / "
+                         f"{ms['inflate'] + ms['frontiers']:.1f} / {ms['snap']:.2f} / {ms['saliency']:.1f} |")
         lines += ["", "![scaling](scaling.png)"]
     return "\n".join(lines)
 
