@@ -8,7 +8,7 @@ import numpy as np
 
 
 @numba.njit(cache=True, nogil=True)
-def _borders(data, cells, state, r, c):  # pragma: no cover - compiled
+def _borders(data, state, r, c):  # pragma: no cover - compiled
     height, width = data.shape
     for dr in range(-1, 2):
         for dc in range(-1, 2):
@@ -22,7 +22,7 @@ def _borders(data, cells, state, r, c):  # pragma: no cover - compiled
 @numba.njit(cache=True, nogil=True)
 def _any_bordering(data, cells, state):  # pragma: no cover - compiled
     for i in range(cells.shape[0]):
-        if _borders(data, cells, state, cells[i, 0], cells[i, 1]):
+        if _borders(data, state, cells[i, 0], cells[i, 1]):
             return True
     return False
 
@@ -31,7 +31,7 @@ def _any_bordering(data, cells, state):  # pragma: no cover - compiled
 def _which_bordering(data, cells, state):  # pragma: no cover - compiled
     out = np.zeros(cells.shape[0], dtype=np.bool_)
     for i in range(cells.shape[0]):
-        out[i] = _borders(data, cells, state, cells[i, 0], cells[i, 1])
+        out[i] = _borders(data, state, cells[i, 0], cells[i, 1])
     return out
 
 

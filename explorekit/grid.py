@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -72,8 +73,11 @@ class OccupancyGrid:
         row, col = self.world_to_continuous(x, y)
         return int(math.floor(row)), int(math.floor(col))
 
-    def cell_to_world(self, row: float, col: float) -> tuple[float, float]:
-        """The world coordinates of a cell's centre (or of any continuous (row, col) + 0.5)."""
+    def cell_to_world(self, row: Any, col: Any) -> tuple[Any, Any]:
+        """The world coordinates of a cell's centre (or of any continuous (row, col) + 0.5).
+
+        ``row`` and ``col`` may be numbers or numpy arrays of equal shape (a whole path at once).
+        """
         x = self.origin.x + (col + 0.5) * self.resolution_m
         y = self.origin.y + (self.data.shape[0] - row - 0.5) * self.resolution_m
         return x, y

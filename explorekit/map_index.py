@@ -94,7 +94,8 @@ def _find(parent, i):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def _row_spans(active, r, width, spans):  # pragma: no cover - compiled
-    # Column ranges of row r covered by runs of active blocks, merged, left to right; returns their count.
+    # Column ranges of the band of rows holding r covered by runs of active blocks, merged, left to
+    # right; returns their count.
     band = r // BLOCK
     n = 0
     for b in range(active.shape[1]):
@@ -117,8 +118,11 @@ def _chains(mask, labels, active, min_size):  # pragma: no cover - compiled
     height, width = mask.shape
     spans = np.empty((active.shape[1], 2), dtype=np.int64)
     count = 0
+    n_spans = 0
     for r in range(height):
-        for k in range(_row_spans(active, r, width, spans)):
+        if r % BLOCK == 0:
+            n_spans = _row_spans(active, r, width, spans)
+        for k in range(n_spans):
             for c in range(spans[k, 0], spans[k, 1]):
                 if mask[r, c]:
                     count += 1
@@ -127,7 +131,9 @@ def _chains(mask, labels, active, min_size):  # pragma: no cover - compiled
     parent = np.empty(count, dtype=np.int64)
     n = 0
     for r in range(height):
-        for k in range(_row_spans(active, r, width, spans)):
+        if r % BLOCK == 0:
+            n_spans = _row_spans(active, r, width, spans)
+        for k in range(n_spans):
             for c in range(spans[k, 0], spans[k, 1]):
                 if not mask[r, c]:
                     continue

@@ -18,13 +18,18 @@ def _slot_building() -> GroundTruthMap:
     return GroundTruthMap("slot", grid)
 
 
+def _drive_along_row(gt: GroundTruthMap, row: int, first: int, last: int):
+    """Start the robot at (row, first) and step along the row to (row, last)."""
+    sim = Grid2DSimulator(Grid2DConfig(), gt)
+    x, y = gt.grid.cell_to_world(row, first)
+    sim.reset(seed=0, start=Pose2D(x, y, 0.0))
+    path = np.array([(row, c) for c in range(first, last + 1)])
+    return sim, sim.step(Goal(0, (row, last), 0.0, {}, path=path))
+
+
 def test_the_robot_stops_at_the_mouth_of_a_slot_too_narrow_for_it():
     gt = _slot_building()
-    sim = Grid2DSimulator(Grid2DConfig(), gt)
-    start = gt.grid.cell_to_world(11, 8)
-    sim.reset(seed=0, start=Pose2D(start[0], start[1], 0.0))
-    path = np.array([(11, c) for c in range(8, 36)])
-    step = sim.step(Goal(0, (11, 35), 0.0, {}, path=path))
+    sim, step = _drive_along_row(gt, 11, 8, 35)
     assert step.info["blocked"] and not step.info["reached"]
     row, col = gt.grid.world_to_cell(step.observation.pose.x, step.observation.pose.y)
     assert traversable_mask(gt.grid, sim.robot_radius_m)[row, col]
@@ -32,10 +37,5 @@ def test_the_robot_stops_at_the_mouth_of_a_slot_too_narrow_for_it():
 
 
 def test_a_path_through_open_space_is_driven_to_its_end():
-    gt = _slot_building()
-    sim = Grid2DSimulator(Grid2DConfig(), gt)
-    start = gt.grid.cell_to_world(20, 5)
-    sim.reset(seed=0, start=Pose2D(start[0], start[1], 0.0))
-    path = np.array([(20, c) for c in range(5, 30)])
-    step = sim.step(Goal(0, (20, 29), 0.0, {}, path=path))
+    _, step = _drive_along_row(_slot_building(), 20, 5, 29)
     assert step.info["reached"] and not step.info["blocked"]

@@ -116,9 +116,8 @@ class Grid2DSimulator:
             raise ValueError("grid2d.step needs a goal with a non-empty path")
         grid = self._known
         path = np.asarray(goal.path, dtype=np.int64)
-        # Cell centres as in OccupancyGrid.cell_to_world, as Python floats for the loop below.
-        xs = (grid.origin.x + (path[:, 1] + 0.5) * grid.resolution_m).tolist()
-        ys = (grid.origin.y + (grid.shape[0] - path[:, 0] - 0.5) * grid.resolution_m).tolist()
+        x_array, y_array = grid.cell_to_world(path[:, 0], path[:, 1])
+        xs, ys = x_array.tolist(), y_array.tolist()
         xs[0], ys[0] = self._pose.x, self._pose.y
         speed = self.config.speed_mps
         turn_rate = math.radians(self.config.turn_rate_dps)
