@@ -7,14 +7,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from explorekit.grid import CellState, OccupancyGrid
+from explorekit.grid import FREE, OCCUPIED, OccupancyGrid
 
 
 def map_with_trajectory(known: OccupancyGrid, trajectory_xy: np.ndarray) -> np.ndarray:
     """A BGR image of ``known`` (unknown grey, free white, occupied black) with the path in blue and the start in green."""
     grey = np.full(known.shape, 205, dtype=np.uint8)
-    grey[known.data == CellState.FREE] = 254
-    grey[known.data == CellState.OCCUPIED] = 0
+    grey[known.data == FREE] = 254
+    grey[known.data == OCCUPIED] = 0
     image = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
     if len(trajectory_xy):
         cells = np.array([known.world_to_cell(x, y) for x, y in trajectory_xy], dtype=np.int32)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from explorekit.grid import CellState
+from explorekit.grid import FREE
 
 A_LEVELS: tuple[int, ...] = (30, 50, 70, 90, 95, 99)
 
@@ -82,7 +83,20 @@ class CoverageTracker:
 
     def update(self, known: np.ndarray, window: tuple[slice, slice]) -> float:
         """Recount the covered cells of ``known`` (the grid's cell states) inside ``window``; the fraction."""
-        now = (known[window] == CellState.FREE) & self.reachable[window]
-        self.covered += int(now.sum()) - int(self.covered_mask[window].sum())
-        self.covered_mask[window] = now
+        r0, r1, _ = window[0].indices(known.shape[0])
+        c0, c1, _ = window[1].indices(known.shape[1])
+        self.covered += _recount(known, self.reachable, self.covered_mask, r0, r1, c0, c1)
         return self.covered / self.total if self.total else 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _recount(known, reachable, covered, r0, r1, c0, c1):  # pragma: no cover - compiled
+    """Set ``covered`` to known free ∩ reachable on [r0:r1, c0:c1]; the change in its count."""
+    delta = 0
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            now = known[r, c] == FREE and reachable[r, c]
+            if now != covered[r, c]:
+                covered[r, c] = now
+                delta += 1 if now else -1
+    return delta

@@ -20,7 +20,9 @@ _COSTS = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])
 # Cell states of the search: blocked, passable and not yet settled, settled; the start is settled
 # without being passable when the robot stands off the passable cells.
 _BLOCKED, _OPEN, _SETTLED, _SETTLED_SOURCE = 0, 1, 2, 3
-_PASSABLE = np.array([False, True, True, False])
+# The straight steps (bits 0–3: up, down, left, right) that each diagonal step (up-left, up-right,
+# down-left, down-right) passes between.
+_DIAGONAL_SIDES = np.array([0b0101, 0b1001, 0b0110, 0b1010], dtype=np.int64)
 
 
 class PlanningError(RuntimeError):
@@ -28,23 +30,42 @@ class PlanningError(RuntimeError):
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _relax(state, dist, queue, sizes, count, node, d, steps, side_a, side_b):  # pragma: no cover - compiled
-    for k in range(8):
+def _relax(state, dist, queue, sizes, count, node, d, steps):  # pragma: no cover - compiled
+    # Straight steps first; they also tell which sides are passable, which a diagonal step needs
+    # on both of its sides (bit k: straight neighbour k is passable). The bucket push is written
+    # out in both loops: numba compiled a shared helper several times slower.
+    sides = 0
+    for k in range(4):
         nb = node + steps[k]
-        if state[nb] != _OPEN:
+        s = state[nb]
+        if s == _BLOCKED or s == _SETTLED_SOURCE:
             continue
-        if k >= 4:
-            if not (_PASSABLE[state[node + side_a[k]]] and _PASSABLE[state[node + side_b[k]]]):
-                continue
-            nd = d + SQRT2
-        else:
-            nd = d + 1.0
+        sides |= 1 << k
+        if s != _OPEN:
+            continue
+        nd = d + 1.0
         old = dist[nb]
         if nd < old:
             dist[nb] = nd
             level = int(nd)
             # A cell sits in the bucket of its distance's integer part; it needs a new entry only
             # when that part changes, so each bucket holds at most one entry per cell.
+            if old == np.inf or level != int(old):
+                which = level % 3
+                queue[which * count + sizes[which]] = nb
+                sizes[which] += 1
+    for k in range(4, 8):
+        need = _DIAGONAL_SIDES[k - 4]
+        if sides & need != need:
+            continue
+        nb = node + steps[k]
+        if state[nb] != _OPEN:
+            continue
+        nd = d + SQRT2
+        old = dist[nb]
+        if nd < old:
+            dist[nb] = nd
+            level = int(nd)
             if old == np.inf or level != int(old):
                 which = level % 3
                 queue[which * count + sizes[which]] = nb
@@ -66,19 +87,17 @@ def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1, scale):  # prag
     for r in range(h):
         base = (r + 1) * pw + 1
         for c in range(w):
-            if passable[r0 + r, c0 + c]:
-                state[base + c] = _OPEN
-                count += 1
+            open_ = passable[r0 + r, c0 + c]
+            state[base + c] = open_  # _OPEN is 1
+            count += open_
     dist = np.full((h + 2) * pw, np.inf)
     steps = np.array([-pw, pw, -1, 1, -pw - 1, -pw + 1, pw - 1, pw + 1])
-    side_a = np.array([0, 0, 0, 0, -pw, -pw, pw, pw])
-    side_b = np.array([0, 0, 0, 0, -1, 1, -1, 1])
     queue = np.empty(3 * count, dtype=np.int32)
     sizes = np.zeros(3, dtype=np.int64)
     source = (start_r - r0 + 1) * pw + start_c - c0 + 1
     dist[source] = 0.0
     state[source] = _SETTLED if state[source] == _OPEN else _SETTLED_SOURCE
-    _relax(state, dist, queue, sizes, count, source, 0.0, steps, side_a, side_b)
+    _relax(state, dist, queue, sizes, count, source, 0.0, steps)
     level = 0
     pending = sizes[1] + sizes[2]
     while pending:
@@ -92,7 +111,7 @@ def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1, scale):  # prag
             if state[node] != _OPEN:
                 continue
             state[node] = _SETTLED
-            _relax(state, dist, queue, sizes, count, node, dist[node], steps, side_a, side_b)
+            _relax(state, dist, queue, sizes, count, node, dist[node], steps)
         sizes[which] = 0
         pending = sizes[(level + 1) % 3] + sizes[(level + 2) % 3]
     out = np.full(passable.shape, np.inf)
@@ -120,24 +139,29 @@ def distance_field(passable: np.ndarray, start: tuple[int, int], resolution_m: f
 
 
 @numba.njit(cache=True, nogil=True)
-def _descend(dist, goal_r, goal_c, neighbours, costs, tolerance):  # pragma: no cover - compiled
-    height, width = dist.shape
+def _descend(dist_m, resolution_m, goal_r, goal_c, neighbours, costs, tolerance):  # pragma: no cover - compiled
+    # Distances are compared in cells; each is divided when read, which gives the numbers a divided
+    # copy of the whole field would hold, without making that copy for one path.
+    height, width = dist_m.shape
     path = [(goal_r, goal_c)]
     r, c = goal_r, goal_c
-    while dist[r, c] > 0.0:
-        best_r, best_c, best = -1, -1, dist[r, c] + tolerance
+    here = dist_m[r, c] / resolution_m
+    while here > 0.0:
+        best_r, best_c, best = -1, -1, here + tolerance
         for k in range(8):
             nr = r + neighbours[k, 0]
             nc = c + neighbours[k, 1]
             if 0 <= nr < height and 0 <= nc < width:
-                if k >= 4 and not (dist[nr, c] < np.inf and dist[r, nc] < np.inf):
+                if k >= 4 and not (dist_m[nr, c] < np.inf and dist_m[r, nc] < np.inf):
                     continue
-                value = dist[nr, nc] + costs[k]
-                if dist[nr, nc] < dist[r, c] and value <= best:
+                there = dist_m[nr, nc] / resolution_m
+                value = there + costs[k]
+                if there < here and value <= best:
                     best, best_r, best_c = value, nr, nc
         if best_r < 0:
             return path, False
         r, c = best_r, best_c
+        here = dist_m[r, c] / resolution_m
         path.append((r, c))
     return path, True
 
@@ -147,8 +171,7 @@ def extract_path(distances_m: np.ndarray, goal: tuple[int, int], resolution_m: f
     r, c = goal
     if not np.isfinite(distances_m[r, c]):
         raise PlanningError(f"goal cell {goal} is unreachable")
-    cells = distances_m / resolution_m
-    path, ok = _descend(cells, r, c, _NEIGHBOURS, _COSTS, 1e-6)
+    path, ok = _descend(distances_m, float(resolution_m), r, c, _NEIGHBOURS, _COSTS, 1e-6)
     if not ok:
         raise PlanningError(f"no descending path from goal {goal}: the distance field is inconsistent")
     return np.array(path[::-1], dtype=np.int64)

@@ -20,7 +20,7 @@ from typing import Literal, NamedTuple
 import cv2
 import numpy as np
 
-from explorekit.grid import CellState, OccupancyGrid
+from explorekit.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.transform import ImageTransform
 
 UNKNOWN_GREY = 205
@@ -47,8 +47,8 @@ class RenderedMap(NamedTuple):
 def grid_to_grey(data: np.ndarray) -> np.ndarray:
     """Cell values (−1/0/100) → grey levels (205/254/0); any other value counts as unknown."""
     grey = np.full(data.shape, UNKNOWN_GREY, dtype=np.uint8)
-    grey[data == CellState.FREE] = FREE_GREY
-    grey[data == CellState.OCCUPIED] = OCCUPIED_GREY
+    grey[data == FREE] = FREE_GREY
+    grey[data == OCCUPIED] = OCCUPIED_GREY
     return grey
 
 
@@ -61,7 +61,7 @@ def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: floa
     _check_size(size)
     if not (margin_m >= 0 and math.isfinite(margin_m)):
         raise ValueError(f"render margin_m={margin_m} must be finite and >= 0")
-    rows, cols = np.nonzero(known.data != CellState.UNKNOWN)
+    rows, cols = np.nonzero(known.data != UNKNOWN)
     height, width = known.shape
     if rows.size == 0:
         r0, r1, c0, c1 = 0, height, 0, width

@@ -22,7 +22,7 @@ from omegaconf import DictConfig
 from explorekit.config import RunSpec, resolve
 from explorekit.blacklist import Blacklist
 from explorekit.frontiers import Frontier, snap_to_reachable, unseen_part
-from explorekit.grid import CellState, OccupancyGrid, Pose2D
+from explorekit.grid import FREE, UNKNOWN, OccupancyGrid, Pose2D
 from explorekit.map_image import save_final_map
 from explorekit.maps import GroundTruthMap, default_start, reachable_area, validate_start
 from explorekit.map_index import MapIndex
@@ -64,7 +64,7 @@ def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[i
     reach = int(math.ceil(radius_m / known.resolution_m)) + 1
     r, c = robot_cell
     window = (slice(max(0, r - reach), r + reach + 1), slice(max(0, c - reach), c + reach + 1))
-    passable[window] |= known.data[window] == CellState.FREE
+    passable[window] |= known.data[window] == FREE
     return passable
 
 
@@ -157,6 +157,9 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     trajectory: list[tuple[float, float]] = []
 
     index: MapIndex | None = None
+    # Observers are registered before the loop starts; a hook call with no implementation still
+    # costs pluggy's dispatch, at every one of an episode's thousands of scans.
+    scan_observed = bool(hook.explorekit_scan.get_hookimpls())
 
     def on_scan(event: Any) -> None:
         if index is not None:
@@ -164,7 +167,8 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         cov = tracker.update(event.known.data, event.window)
         recorder.record(event.time_s, event.distance_m, cov)
         trajectory.append((event.pose.x, event.pose.y))
-        hook.explorekit_scan(event=event)
+        if scan_observed:
+            hook.explorekit_scan(event=event)
 
     hook.explorekit_run_start(
         run_info={"map_id": gt.map_id, "seed": spec.seed, "start": [start.x, start.y, start.theta], "config": spec.raw,
@@ -272,7 +276,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             records.append(record)
             hook.explorekit_decision(record=record)
             decision += 1
-            now_known = int(np.count_nonzero(obs.known.data != CellState.UNKNOWN))
+            now_known = int(np.count_nonzero(obs.known.data != UNKNOWN))
             stale = 0 if now_known > known_cells else stale + 1
             known_cells = max(known_cells, now_known)
             if step.terminated:

@@ -8,18 +8,16 @@ and once per frontier per decision, the hottest loops of an episode.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from explorekit.grid import CellState
+from explorekit.grid import FREE, OCCUPIED, UNKNOWN
 from explorekit.validation import check_range
 
-FREE = np.int8(CellState.FREE)
-OCCUPIED = np.int8(CellState.OCCUPIED)
-UNKNOWN = np.int8(CellState.UNKNOWN)
 
 
 @dataclass
@@ -50,15 +48,26 @@ class LidarConfig:
 
         With ``random_phase`` and an ``rng``, the pattern is turned by a random part of one beam spacing.
         """
-        fov = math.radians(self.fov_deg)
-        if self.fov_deg >= 360.0:
-            spacing = fov / self.beams
-            offsets = np.arange(self.beams) * spacing - math.pi
-        else:
-            spacing = fov / max(1, self.beams - 1)
-            offsets = np.linspace(-fov / 2, fov / 2, self.beams)
-        phase = float(rng.random()) * spacing if (self.random_phase and rng is not None) else 0.0
-        return heading + phase + offsets
+        return heading + self.draw_phase(rng) + _beam_offsets(self.fov_deg, self.beams)[0]
+
+    def draw_phase(self, rng: np.random.Generator | None) -> float:
+        """The turn of the beam pattern for one scan: one draw from ``rng`` with ``random_phase``, else 0."""
+        spacing = _beam_offsets(self.fov_deg, self.beams)[1]
+        return float(rng.random()) * spacing if (self.random_phase and rng is not None) else 0.0
+
+
+@functools.lru_cache(maxsize=16)
+def _beam_offsets(fov_deg: float, beams: int) -> tuple[np.ndarray, float]:
+    """Beam angles relative to the heading, and their spacing; read-only, shared by every scan."""
+    fov = math.radians(fov_deg)
+    if fov_deg >= 360.0:
+        spacing = fov / beams
+        offsets = np.arange(beams) * spacing - math.pi
+    else:
+        spacing = fov / max(1, beams - 1)
+        offsets = np.linspace(-fov / 2, fov / 2, beams)
+    offsets.flags.writeable = False
+    return offsets, spacing
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -132,6 +141,52 @@ def cast_rays(blocking, r0, c0, angles, max_range):  # pragma: no cover - compil
     return ranges, hits
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _integrate_beam(known, r0, c0, angle, measured, hit, hit_r, hit_c, box):  # pragma: no cover - compiled
+    """Apply one beam to ``known``; counts changed cells and grows their bounding box in
+    ``box = [changed, top, bottom, left, right]``."""
+    height, width = known.shape
+    r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angle)
+    entry = 0.0
+    while 0 <= r < height and 0 <= c < width:
+        exit_t = min(t_max_r, t_max_c)
+        at_wall = hit and r == hit_r and c == hit_c
+        if at_wall or (hit and exit_t > measured and measured < entry - 1.0):
+            if known[r, c] != OCCUPIED:
+                known[r, c] = OCCUPIED
+                _grow(box, r, c)
+            break
+        if exit_t <= measured or known[r, c] == UNKNOWN:
+            if known[r, c] != FREE:
+                known[r, c] = FREE
+                _grow(box, r, c)
+        if exit_t > measured and not hit:
+            break
+        entry = exit_t
+        if t_max_r < t_max_c:
+            t_max_r += t_delta_r
+            r += step_r
+        else:
+            t_max_c += t_delta_c
+            c += step_c
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _grow(box, r, c):  # pragma: no cover - compiled
+    box[0] += 1
+    box[1] = min(box[1], r)
+    box[2] = max(box[2], r + 1)
+    box[3] = min(box[3], c)
+    box[4] = max(box[4], c + 1)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _box_result(box):  # pragma: no cover - compiled
+    if box[0] == 0:
+        return 0, 0, 0, 0, 0
+    return box[0], box[1], box[2], box[3], box[4]
+
+
 @numba.njit(cache=True, nogil=True)
 def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pragma: no cover - compiled
     """Update ``known`` in place from one scan; returns the number of cells whose state changed and
@@ -143,41 +198,24 @@ def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pr
     short of that wall moves the mark to where the beam ended. So noise below the cell size
     blurs the free space but leaves walls in place, as a scan-matching SLAM map does.
     """
-    height, width = known.shape
-    changed = 0
-    top, bottom, left, right = height, 0, width, 0
+    box = np.array([0, known.shape[0], 0, known.shape[1], 0], dtype=np.int64)
     for i in range(angles.shape[0]):
-        if not valid[i]:
-            continue
-        measured = ranges[i]
-        r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angles[i])
-        entry = 0.0
-        while 0 <= r < height and 0 <= c < width:
-            exit_t = min(t_max_r, t_max_c)
-            at_wall = hits[i] and r == hit_cells[i, 0] and c == hit_cells[i, 1]
-            if at_wall or (hits[i] and exit_t > measured and measured < entry - 1.0):
-                if known[r, c] != OCCUPIED:
-                    known[r, c] = OCCUPIED
-                    changed += 1
-                    top, bottom, left, right = min(top, r), max(bottom, r + 1), min(left, c), max(right, c + 1)
-                break
-            if exit_t <= measured or known[r, c] == UNKNOWN:
-                if known[r, c] != FREE:
-                    known[r, c] = FREE
-                    changed += 1
-                    top, bottom, left, right = min(top, r), max(bottom, r + 1), min(left, c), max(right, c + 1)
-            if exit_t > measured and not hits[i]:
-                break
-            entry = exit_t
-            if t_max_r < t_max_c:
-                t_max_r += t_delta_r
-                r += step_r
-            else:
-                t_max_c += t_delta_c
-                c += step_c
-    if changed == 0:
-        return 0, 0, 0, 0, 0
-    return changed, top, bottom, left, right
+        if valid[i]:
+            _integrate_beam(known, r0, c0, angles[i], ranges[i], hits[i], hit_cells[i, 0], hit_cells[i, 1], box)
+    return _box_result(box)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cast_and_integrate(known, occupied, r0, c0, base, offsets, max_range, noise, valid):  # pragma: no cover - compiled
+    box = np.array([0, known.shape[0], 0, known.shape[1], 0], dtype=np.int64)
+    for i in range(offsets.shape[0]):
+        angle = base + offsets[i]
+        t, hit, r, c = _trace(occupied, r0, c0, angle, max_range)
+        if hit and noise.shape[0]:
+            t = min(max(t + noise[i], 0.0), max_range)
+        if valid.shape[0] == 0 or valid[i]:
+            _integrate_beam(known, r0, c0, angle, t, hit, r, c, box)
+    return _box_result(box)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -226,3 +264,32 @@ def simulate_scan(
         ranges = np.where(hits, np.clip(ranges + noise, 0.0, max_range), ranges)
     valid = rng.random(ranges.shape) >= lidar.dropout if lidar.dropout > 0 else np.ones(ranges.shape, dtype=bool)
     return ranges, hits, valid, cells
+
+
+_NO_NOISE = np.empty(0)
+_NO_DROPOUT = np.empty(0, dtype=np.bool_)
+
+
+def scan_into(
+    known: np.ndarray,
+    occupied: np.ndarray,
+    position_rc: tuple[float, float],
+    heading: float,
+    lidar: LidarConfig,
+    resolution_m: float,
+    rng: np.random.Generator,
+) -> tuple[int, int, int, int, int]:
+    """One noisy scan of the ground truth from ``position_rc`` at ``heading``, integrated into ``known``
+    in place; returns what ``integrate_scan`` returns.
+
+    It draws from ``rng`` in the order of ``beam_angles`` then ``simulate_scan``, and gives the very map
+    that ``integrate_scan(known, *position_rc, angles, *simulate_scan(...))`` gives, in one compiled pass
+    per beam instead of four passes and seven arrays per scan: the simulator scans every few
+    decimetres, so this is the loop's hottest call.
+    """
+    base = heading + lidar.draw_phase(rng)
+    offsets = _beam_offsets(lidar.fov_deg, lidar.beams)[0]
+    noise = rng.normal(0.0, lidar.noise_sigma_m / resolution_m, size=offsets.shape) if lidar.noise_sigma_m > 0 else _NO_NOISE
+    valid = rng.random(offsets.shape) >= lidar.dropout if lidar.dropout > 0 else _NO_DROPOUT
+    max_range = lidar.range_m / resolution_m
+    return _cast_and_integrate(known, occupied, position_rc[0], position_rc[1], base, offsets, max_range, noise, valid)

@@ -1,7 +1,10 @@
 import numpy as np
 import pytest
 
-from explorekit.metrics import CoverageCurve
+from explorekit.grid import CellState
+from explorekit.maps import default_start, reachable_area
+from explorekit.metrics import CoverageCurve, CoverageTracker, coverage
+from explorekit.sensing import LidarConfig, scan_into
 
 
 def curve(times, cov):
@@ -31,3 +34,22 @@ def test_curve_rejects_time_going_backwards_and_ragged_arrays():
         curve([0, 5, 4], [0, 0.1, 0.2])
     with pytest.raises(ValueError, match="equal lengths"):
         CoverageCurve(np.zeros(3), np.zeros(2), np.zeros(3))
+
+
+def test_coverage_tracker_equals_a_full_recount_after_every_scan(main_map):
+    start = default_start(main_map, 0.2)
+    reachable = reachable_area(main_map, start, 0.2)
+    tracker = CoverageTracker(reachable)
+    known = np.full(main_map.grid.shape, CellState.UNKNOWN, dtype=np.int8)
+    occupied = np.ascontiguousarray(main_map.grid.occupied)
+    lidar = LidarConfig(noise_sigma_m=0.08, dropout=0.1)
+    rng = np.random.default_rng(2)
+    rows, cols = np.nonzero(reachable)
+    previous = 0.0
+    for k in np.random.default_rng(1).integers(len(rows), size=40):
+        _, top, bottom, left, right = scan_into(known, occupied, (rows[k] + 0.5, cols[k] + 0.5), 0.0, lidar, 0.1, rng)
+        got = tracker.update(known, (slice(top, bottom), slice(left, right)))
+        assert got == coverage(known == CellState.FREE, reachable, int(reachable.sum()))
+        previous = got
+    assert tracker.covered_mask.sum() == tracker.covered
+    assert 0.3 < previous < 1.0

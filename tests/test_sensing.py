@@ -5,7 +5,7 @@ import pytest
 
 from conftest import grid_from_rows
 from explorekit.grid import CellState
-from explorekit.sensing import LidarConfig, cast_rays, count_visible_unknown, integrate_scan, simulate_scan
+from explorekit.sensing import LidarConfig, cast_rays, count_visible_unknown, integrate_scan, scan_into, simulate_scan
 from explorekit.validation import ConfigError
 
 
@@ -80,6 +80,30 @@ def test_integrate_scan_reports_the_bounding_box_of_the_cells_it_changed(main_ma
             assert (top, bottom, left, right) == (rows.min(), rows.max() + 1, cols.min(), cols.max() + 1)
         else:
             assert (top, bottom, left, right) == (0, 0, 0, 0)
+
+
+@pytest.mark.parametrize("lidar", [
+    LidarConfig(),
+    LidarConfig(noise_sigma_m=0.08, dropout=0.15, beams=720, range_m=6.0),
+    LidarConfig(noise_sigma_m=0.0, fov_deg=270.0, beams=181, random_phase=False),
+], ids=["default", "noisy-720", "noiseless-270deg"])
+def test_fused_scan_equals_cast_then_integrate_on_a_real_map(main_map, lidar):
+    occupied = np.ascontiguousarray(main_map.grid.occupied)
+    fused_known = np.full(main_map.grid.shape, CellState.UNKNOWN, dtype=np.int8)
+    reference_known = fused_known.copy()
+    fused_rng, reference_rng = np.random.default_rng(5), np.random.default_rng(5)
+    free_rows, free_cols = np.nonzero(main_map.grid.free)
+    picks = np.random.default_rng(0).integers(len(free_rows), size=25)
+    for k, heading in zip(picks, np.linspace(-3.0, 3.0, len(picks))):
+        position = (free_rows[k] + 0.37, free_cols[k] + 0.61)
+        got = scan_into(fused_known, occupied, position, heading, lidar, 0.1, fused_rng)
+        angles = lidar.beam_angles(heading, reference_rng)
+        ranges, hits, valid, cells = simulate_scan(occupied, position, angles, lidar, 0.1, reference_rng)
+        expected = integrate_scan(reference_known, *position, angles, ranges, hits, valid, cells)
+        assert got == expected
+        assert np.array_equal(fused_known, reference_known)
+    assert fused_rng.random() == reference_rng.random()
+    assert np.count_nonzero(fused_known == CellState.FREE) > 10_000
 
 
 def test_noise_is_seeded_and_dropout_drops_beams(main_map):

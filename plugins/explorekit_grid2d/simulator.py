@@ -19,7 +19,7 @@ from explorekit.cell_queries import any_bordering, any_in_state
 from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
 from explorekit.maps import GroundTruthMap, traversable_mask
 from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
-from explorekit.sensing import LidarConfig, integrate_scan, simulate_scan
+from explorekit.sensing import LidarConfig, scan_into
 from explorekit.validation import check_range
 
 
@@ -95,9 +95,8 @@ class Grid2DSimulator:
     def _scan(self) -> None:
         grid = self._known
         row, col = grid.world_to_continuous(self._pose.x, self._pose.y)
-        angles = self.lidar.beam_angles(self._pose.theta, self._rng)
-        ranges, hits, valid, cells = simulate_scan(self._occupied, (row, col), angles, self.lidar, grid.resolution_m, self._rng)
-        _, top, bottom, left, right = integrate_scan(grid.data, row, col, angles, ranges, hits, valid, cells)
+        _, top, bottom, left, right = scan_into(grid.data, self._occupied, (row, col), self._pose.theta, self.lidar,
+                                                grid.resolution_m, self._rng)
         window = (slice(top, bottom), slice(left, right))
         if self._on_scan is not None:
             self._on_scan(ScanEvent(self._time, self._distance, self._pose, grid, window))

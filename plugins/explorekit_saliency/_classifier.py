@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from explorekit.grid import CellState, OccupancyGrid
+from explorekit.grid import UNKNOWN, OccupancyGrid
 from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest, render_grid
 from explorekit.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import check_range
@@ -104,7 +104,7 @@ class ClassifierSaliencyBase:
         reference = self._reference
         if reference is None or reference.shape != known.shape:
             return 1.0
-        cells = max(int(np.count_nonzero(reference != CellState.UNKNOWN)), int(np.count_nonzero(known.data != CellState.UNKNOWN)), 1)
+        cells = max(int(np.count_nonzero(reference != UNKNOWN)), int(np.count_nonzero(known.data != UNKNOWN)), 1)
         return float(np.count_nonzero(known.data != reference)) / cells
 
     def _changed_enough(self, known: OccupancyGrid) -> bool:
