@@ -1,6 +1,6 @@
-"""ms per saliency map at 500×500 on this CPU: pytorch-grad-cam Grad-CAM, Grad-CAM++ and the forward-only fast path.
+"""ms per saliency map at 500×500 on this CPU: pytorch-grad-cam Grad-CAM, Grad-CAM++ and the forward-only fast path (frozen TorchScript, the default, and eager).
 
-All three run in one process on the same model and the same input (a rendered, partially explored
+All four run in one process on the same model and the same input (a rendered, partially explored
 bundled map), interleaved round by round so that background load hits them alike; the median of
 ``--repeats`` rounds is reported after ``--warmup`` rounds. The weights are the trained checkpoint
 when it exists, else a seeded untrained B1 whose BatchNorm statistics are calibrated on map images
@@ -98,7 +98,11 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
         "pytorch_grad_cam_gradcam": lambda: library_cam(net, x, "gradcam"),
         "pytorch_grad_cam_gradcam_pp": lambda: library_cam(net, x, "gradcam_pp"),
         "fast_path_gradcam": lambda: fast_gradcam(net, x),
+        "fast_path_gradcam_eager": lambda: fast_gradcam(net, x, frozen=False),
     }
+    start = time.perf_counter()
+    fast_gradcam(net, x)
+    build_s = time.perf_counter() - start
     times: dict[str, list[float]] = {name: [] for name in methods}
     for round_ in range(warmup + repeats):
         for name, method in methods.items():
@@ -114,7 +118,9 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
         make_saliency_map(heat, rendered.transform, 0.1)
     post_ms = (time.perf_counter() - start) * 1000 / 20
 
-    diff = float(np.abs(heat - library_cam(net, x, "gradcam").heat).max())
+    library = library_cam(net, x, "gradcam").heat
+    diff = float(np.abs(heat - library).max())
+    eager_diff = float(np.abs(fast_gradcam(net, x, frozen=False).heat - library).max())
     median = {name: statistics.median(values) for name, values in times.items()}
     return {
         "image_size": size,
@@ -126,7 +132,10 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
         "ms_quartiles": {name: [float(q) for q in np.percentile(values, [25, 75])] for name, values in times.items()},
         "speedup_fast_vs_gradcam": median["pytorch_grad_cam_gradcam"] / median["fast_path_gradcam"],
         "speedup_fast_vs_gradcam_pp": median["pytorch_grad_cam_gradcam_pp"] / median["fast_path_gradcam"],
+        "speedup_frozen_vs_eager_fast_path": median["fast_path_gradcam_eager"] / median["fast_path_gradcam"],
         "max_abs_diff_fast_vs_gradcam": diff,
+        "max_abs_diff_eager_fast_vs_gradcam": eager_diff,
+        "frozen_build_and_first_call_s": build_s,
         "render_and_areas_ms": post_ms,
         "machine": {
             **describe(),
@@ -154,7 +163,10 @@ def main() -> None:
         print(f"{name:32s} {median[name]:10.1f} {result['ms_min'][name]:8.1f}")
     print(f"fast path speed-up vs Grad-CAM: {result['speedup_fast_vs_gradcam']:.2f}×, "
           f"vs Grad-CAM++: {result['speedup_fast_vs_gradcam_pp']:.2f}×")
-    print(f"max |fast − pytorch-grad-cam| = {result['max_abs_diff_fast_vs_gradcam']:.2e}; "
+    print(f"frozen TorchScript copy: built in {result['frozen_build_and_first_call_s']:.1f} s, "
+          f"{result['speedup_frozen_vs_eager_fast_path']:.2f}× the eager fast path")
+    print(f"max |fast − pytorch-grad-cam| = {result['max_abs_diff_fast_vs_gradcam']:.2e} "
+          f"(eager: {result['max_abs_diff_eager_fast_vs_gradcam']:.2e}); "
           f"render + areas: {result['render_and_areas_ms']:.1f} ms")
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.output}")

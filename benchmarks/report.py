@@ -78,8 +78,9 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
         out += [
             ("saliency map 500×500, pytorch-grad-cam Grad-CAM", f"{ms['pytorch_grad_cam_gradcam']:.0f} ms", ""),
             ("saliency map 500×500, pytorch-grad-cam Grad-CAM++", f"{ms['pytorch_grad_cam_gradcam_pp']:.0f} ms", ""),
-            ("saliency map 500×500, forward-only fast path (the default)", f"{ms['fast_path_gradcam']:.0f} ms",
-             f"≤ 200 ms ({saliency['speedup_fast_vs_gradcam']:.1f}× the library)"),
+            ("saliency map 500×500, forward-only fast path, eager network", f"{ms['fast_path_gradcam_eager']:.0f} ms", ""),
+            ("saliency map 500×500, forward-only fast path through the frozen TorchScript copy (the default)",
+             f"{ms['fast_path_gradcam']:.0f} ms", f"≤ 200 ms ({saliency['speedup_fast_vs_gradcam']:.1f}× the library)"),
         ]
     return out
 

@@ -2,7 +2,7 @@
 
 Two ways to a Grad-CAM heatmap of the ``not-explored`` class:
 
-* ``fast_gradcam`` — forward only. When the target layer is the last feature block and the net
+* ``fast_gradcam`` — forward only, by default through a frozen TorchScript copy of the features. When the target layer is the last feature block and the net
   ends in global average pooling → (dropout) → linear, d logit_c / d A_k(i, j) = w_{c,k} / (H·W)
   at every pixel, so Grad-CAM's channel weights are w_{c,k} / (H·W) and Grad-CAM equals CAM:
   ReLU(Σ_k w_{c,k} A_k / (H·W)). ``normalise_like_library`` then scales and resizes it exactly as
@@ -23,6 +23,7 @@ import numpy as np
 import torch
 import torchvision
 
+from explorekit.frozen_features import frozen_features
 from explorekit.model import EXPLORED, NOT_EXPLORED, Classifier
 from explorekit.saliency import SaliencyMap
 
@@ -101,17 +102,22 @@ def fast_path_problem(model: torch.nn.Module, layer: torch.nn.Module) -> str | N
     return None
 
 
-def fast_gradcam(classifier: Classifier, input_tensor: torch.Tensor, target_class: int = NOT_EXPLORED) -> CamResult:
+def fast_gradcam(
+    classifier: Classifier, input_tensor: torch.Tensor, target_class: int = NOT_EXPLORED, *, frozen: bool = True
+) -> CamResult:
     """Grad-CAM of ``target_class`` on ``model.features[-1]`` from one forward pass, no backward.
 
+    ``frozen`` runs the features through the classifier's frozen TorchScript copy
+    (``explorekit.frozen_features``: BatchNorm folded, fused kernels), else through the eager module.
     Raises ``CamError`` when the network is not one where this equals Grad-CAM.
     """
     model = classifier.module
     problem = fast_path_problem(model, model.features[-1])
     if problem:
         raise CamError(f"the forward-only Grad-CAM is not exact here: {problem}; use impl=pytorch_grad_cam")
+    features = frozen_features(classifier, input_tensor) if frozen else model.features
     with torch.inference_mode():
-        activations = model.features(input_tensor)
+        activations = features(input_tensor)
         logits = model.classifier(torch.flatten(model.avgpool(activations), 1))
         linear = model.classifier[-1] if isinstance(model.classifier, torch.nn.Sequential) else model.classifier
         h, w = activations.shape[-2:]

@@ -10,6 +10,7 @@ import torch
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 
 from explorekit.cam import CamError, fast_gradcam, fast_path_problem, library_cam, resolve_layer
+from explorekit.frozen_features import frozen_features
 from explorekit.model import load_checkpoint
 from explorekit.render import render_grid
 
@@ -36,6 +37,17 @@ def test_fast_path_equals_pytorch_grad_cam(classifier, map_input) -> None:
     assert fast.heat.max() == pytest.approx(1.0, abs=1e-5) and fast.heat.min() == 0.0
     assert fast.heat.std() > 0.02 and len(np.unique(fast.heat.round(3))) > 100
     assert 0.0 < float(np.mean(fast.heat >= 0.1)) < 1.0
+
+
+def test_frozen_copy_equals_the_eager_network_and_is_built_once(classifier, map_input) -> None:
+    frozen = fast_gradcam(classifier, map_input)
+    eager = fast_gradcam(classifier, map_input, frozen=False)
+    assert np.abs(frozen.heat - eager.heat).max() < 1e-4
+    assert frozen.logits == pytest.approx(eager.logits, abs=1e-4)
+    assert frozen.p_explored == pytest.approx(eager.p_explored, abs=1e-5)
+    assert frozen_features(classifier, map_input) is frozen_features(classifier, map_input)
+    other = classifier.preprocess(render_grid(partially_known(kth_grid(), radius_m=40.0), SIZE).image)
+    assert np.abs(fast_gradcam(classifier, other).heat - fast_gradcam(classifier, other, frozen=False).heat).max() < 1e-4
 
 
 def test_fast_path_holds_for_the_explored_class_too(classifier, map_input) -> None:

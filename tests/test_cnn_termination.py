@@ -78,9 +78,14 @@ def test_takes_p_from_the_saliency_map_of_the_same_grid_and_weights(checkpoints,
     assert criterion.check(_state(known, saliency=saliency))
     assert criterion.last_source == "saliency" and criterion.last_probability == saliency.p_explored
 
+    # The criterion's own pass runs the eager network, the saliency's the frozen TorchScript copy
+    # (explorekit.frozen_features): the two agree to float rounding, not bit for bit.
     own = _criterion(checkpoints["explored"])
     own.check(_state(known))
-    assert own.last_probability == pytest.approx(saliency.p_explored, abs=1e-6)
+    assert own.last_source == "network"
+    assert own.last_probability == pytest.approx(saliency.p_explored, abs=2e-5)
+    eager = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"], torchscript=False)).compute(known)
+    assert own.last_probability == pytest.approx(eager.p_explored, abs=1e-6)
 
 
 def test_runs_the_network_when_the_saliency_does_not_describe_this_map(checkpoints, known) -> None:

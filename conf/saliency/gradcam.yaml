@@ -8,3 +8,4 @@ recompute_fraction: 0.0   # recompute only when more than this share of known ce
 image_size: null
 target_layer: features.-1
 impl: auto
+torchscript: true   # forward-only CAM through a frozen TorchScript copy (BatchNorm folded, fused); false: eager

@@ -20,7 +20,10 @@ class GradCamSaliency(ClassifierSaliencyBase):
 
     ``impl``: ``fast`` is the forward-only CAM, exact on the last feature block of EfficientNet
     (see ``explorekit.cam``); ``pytorch_grad_cam`` runs the library (forward + backward); ``auto``
-    takes ``fast`` where it is exact and the library elsewhere.
+    takes ``fast`` where it is exact and the library elsewhere. ``torchscript`` runs the forward-only
+    CAM through the classifier's frozen TorchScript copy (``explorekit.frozen_features``: 1.4× faster at
+    500 px, 2.2× at 128 px, equal to float rounding, 3–4 s to build once per process); ``false`` runs
+    the eager network.
     """
 
     name: ClassVar[str] = "gradcam"
@@ -29,6 +32,7 @@ class GradCamSaliency(ClassifierSaliencyBase):
     class Config(ClassifierConfig):
         target_layer: str = "features.-1"
         impl: str = "auto"
+        torchscript: bool = True
 
         def __post_init__(self) -> None:
             super().__post_init__()
@@ -49,7 +53,7 @@ class GradCamSaliency(ClassifierSaliencyBase):
 
         x = self.classifier.preprocess(rendered.image)
         if self.uses_fast_path:
-            return fast_gradcam(self.classifier, x)
+            return fast_gradcam(self.classifier, x, frozen=self.config.torchscript)
         return library_cam(self.classifier, x, "gradcam", self.config.target_layer)
 
 
