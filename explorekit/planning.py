@@ -85,11 +85,13 @@ def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1, scale):  # prag
     state = np.zeros((h + 2) * pw, dtype=np.uint8)
     count = 1
     for r in range(h):
-        base = (r + 1) * pw + 1
+        # Row views and two plain loops let LLVM vectorise the copy (passable is bool viewed as uint8; _OPEN is 1).
+        source = passable[r0 + r, c0:c1]
+        target = state[(r + 1) * pw + 1 : (r + 1) * pw + 1 + w]
         for c in range(w):
-            open_ = passable[r0 + r, c0 + c]
-            state[base + c] = open_  # _OPEN is 1
-            count += open_
+            target[c] = source[c]
+        for c in range(w):
+            count += source[c]
     dist = np.full((h + 2) * pw, np.inf)
     steps = np.array([-pw, pw, -1, 1, -pw - 1, -pw + 1, pw - 1, pw + 1])
     queue = np.empty(3 * count, dtype=np.int32)
@@ -116,9 +118,10 @@ def _bucket_dijkstra(passable, start_r, start_c, r0, r1, c0, c1, scale):  # prag
         pending = sizes[(level + 1) % 3] + sizes[(level + 2) % 3]
     out = np.full(passable.shape, np.inf)
     for r in range(h):
-        base = (r + 1) * pw + 1
+        target = out[r0 + r, c0:c1]
+        source = dist[(r + 1) * pw + 1 : (r + 1) * pw + 1 + w]
         for c in range(w):
-            out[r0 + r, c0 + c] = dist[base + c] * scale
+            target[c] = source[c] * scale
     return out
 
 
@@ -135,7 +138,7 @@ def distance_field(passable: np.ndarray, start: tuple[int, int], resolution_m: f
     cols = np.flatnonzero(passable.any(axis=0))
     r0, r1 = (min(r, rows[0]), max(r, rows[-1]) + 1) if rows.size else (r, r + 1)
     c0, c1 = (min(c, cols[0]), max(c, cols[-1]) + 1) if cols.size else (c, c + 1)
-    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_), r, c, r0, r1, c0, c1, float(resolution_m))
+    return _bucket_dijkstra(np.ascontiguousarray(passable, dtype=np.bool_).view(np.uint8), r, c, r0, r1, c0, c1, float(resolution_m))
 
 
 @numba.njit(cache=True, nogil=True)

@@ -207,14 +207,57 @@ def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pr
 
 @numba.njit(cache=True, nogil=True)
 def _cast_and_integrate(known, occupied, r0, c0, base, offsets, max_range, noise, valid):  # pragma: no cover - compiled
-    box = np.array([0, known.shape[0], 0, known.shape[1], 0], dtype=np.int64)
+    # Each beam is traced once: the cells it crosses and their exit distances are kept, and the
+    # update walks them again from that record. Integrating starts from the beam's origin and runs
+    # the same traversal, so the record holds exactly the cells ``_integrate_beam`` would visit.
+    height, width = known.shape
+    box = np.array([0, height, 0, width, 0], dtype=np.int64)
+    # A ray crosses at most |Δrow| + |Δcol| + 2 ≤ √2·range + 2 cells before its entry passes the range.
+    capacity = int(2.0 * max_range) + 8
+    rows = np.empty(capacity, dtype=np.int64)
+    cols = np.empty(capacity, dtype=np.int64)
+    exits = np.empty(capacity, dtype=np.float64)
     for i in range(offsets.shape[0]):
-        angle = base + offsets[i]
-        t, hit, r, c = _trace(occupied, r0, c0, angle, max_range)
+        if valid.shape[0] and not valid[i]:
+            continue
+        r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, base + offsets[i])
+        n = 0
+        hit = False
+        t = 0.0
+        while 0 <= r < height and 0 <= c < width:
+            rows[n], cols[n], exits[n] = r, c, min(t_max_r, t_max_c)
+            n += 1
+            if occupied[r, c]:
+                hit = True
+                break
+            if t_max_r < t_max_c:
+                t = t_max_r
+                t_max_r += t_delta_r
+                r += step_r
+            else:
+                t = t_max_c
+                t_max_c += t_delta_c
+                c += step_c
+            if t > max_range:
+                break
+        measured = t if hit else max_range
         if hit and noise.shape[0]:
-            t = min(max(t + noise[i], 0.0), max_range)
-        if valid.shape[0] == 0 or valid[i]:
-            _integrate_beam(known, r0, c0, angle, t, hit, r, c, box)
+            measured = min(max(t + noise[i], 0.0), max_range)
+        entry = 0.0
+        for k in range(n):
+            r, c, exit_t = rows[k], cols[k], exits[k]
+            if (hit and k == n - 1) or (hit and exit_t > measured and measured < entry - 1.0):
+                if known[r, c] != OCCUPIED:
+                    known[r, c] = OCCUPIED
+                    _grow(box, r, c)
+                break
+            if exit_t <= measured or known[r, c] == UNKNOWN:
+                if known[r, c] != FREE:
+                    known[r, c] = FREE
+                    _grow(box, r, c)
+            if exit_t > measured and not hit:
+                break
+            entry = exit_t
     return _box_result(box)
 
 
