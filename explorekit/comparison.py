@@ -93,9 +93,12 @@ def _mark_best(cells: dict[str, dict[str, Cell]], labels: list[str]) -> None:
 
 
 def build_table(rows: list[RunRow]) -> Table:
-    """Group finished runs by (map, configuration); refuse an empty set or one that mixes maps."""
+    """Group finished runs by (map, configuration), in seed order; refuse an empty set or one that mixes maps."""
     if not rows:
         raise ReportError("no runs to report: the experiment or sweep holds no run")
+    # One canonical order, whatever order the runs were found in (sweeps finish jobs in varying order):
+    # means and bootstrap draws then do not depend on it, and equal results tie exactly.
+    rows = sorted(rows, key=lambda r: (r.map_id, r.label, r.seed, r.run_id))
     done = [r for r in rows if r.status != "failed"]
     failed = [r for r in rows if r.status == "failed"]
     if not done:

@@ -150,3 +150,16 @@ def test_labels_with_a_suffix_after_the_beta_are_ordered_and_tabulated():
             for k, label in enumerate(["NF+S(-2) reuse>0.05", "NF+S(-2) reuse>0.0", "NF"])]
     table = build_table(rows)
     assert table.labels["m"] == ["NF", "NF+S(-2) reuse>0.0", "NF+S(-2) reuse>0.05"]
+
+
+def test_the_table_does_not_depend_on_the_order_runs_were_found_in():
+    """Equal results must tie exactly: in arrival order, (0.1 + 0.2) + 0.3 and (0.3 + 0.2) + 0.1 differ."""
+    from explorekit.comparison import compare_to_base
+
+    values = {0: 0.1, 1: 0.2, 2: 0.3}
+    rows = [RunRow(f"{label}{seed}", "m", label, seed, "frontiers_exhausted", {"A_30": v, "A_50": 2 * v + seed})
+            for label, seeds in (("NF", (0, 1, 2)), ("NF+S(1)", (2, 1, 0))) for seed in seeds for v in [values[seed]]]
+    table = build_table(rows)
+    assert table.cells["m"]["NF"]["A_30"].mean == table.cells["m"]["NF+S(1)"]["A_30"].mean
+    assert table.cells["m"]["NF"]["A_30"].best_overall and table.cells["m"]["NF+S(1)"]["A_30"].best_overall
+    assert compare_to_base(build_table(rows[::-1])) == compare_to_base(table)
