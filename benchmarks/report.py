@@ -7,6 +7,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from benchmarks.bench_scaling import fit_exponent
+
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- bench:start -->", "<!-- bench:end -->"
 PROFILE_START, PROFILE_END = "<!-- profile:start -->", "<!-- profile:end -->"
@@ -133,6 +135,14 @@ def profiles(report: dict[str, Any]) -> str:
                   "| component | exponent (reachable) | exponent (covered) |", "|---|---|---|"]
         lines += [f"| {COMPONENT_NAMES.get(k, k)} | {v:.2f} | {covered.get(k) or float('nan'):.2f} |"
                   for k, v in scaling["exponents"].items() if v is not None]
+        episodes = scaling["episodes"]
+        cells = [m["reachable_cells"] for m in episodes]
+        per_candidate = fit_exponent(cells, [m["ms_per_decision"]["snap"] / m["frontiers_per_decision"] for m in episodes])
+        candidates = fit_exponent(cells, [m["frontiers_per_decision"] for m in episodes])
+        if per_candidate is not None and candidates is not None:
+            lines += ["", f"Snapping works per candidate frontier: its cost per candidate fits an exponent of "
+                          f"{per_candidate:.2f}, and the number of candidates per decision one of {candidates:.2f} "
+                          "(larger buildings have more frontiers open at once)."]
         lines += ["", "| map | shape | reachable cells | covered at stop | decisions | candidate frontiers per decision | real-time factor | ms per decision (distance / masks + chains / snap / saliency) |",
                   "|---|---|---|---|---|---|---|---|"]
         for m in sorted(scaling["episodes"], key=lambda m: m["reachable_cells"]):
