@@ -9,14 +9,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import torch
 
 from explorekit.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
+from explorekit.validation import ConfigError
 from training.conf_io import load_config
 from training.data import DatasetError
 from training.evaluate import EvaluationError, evaluate_termination, main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.labels import LABEL_RULE_VERSION
-from training.train import train
+from training.train import preprocess_batch, train
 
 
 @pytest.fixture(scope="module")
@@ -119,3 +121,25 @@ def test_bad_inputs_get_clear_errors(trained, dataset, tmp_path):
         writer.writerows(rows)
     with pytest.raises(DatasetError, match="no 'explored' image"):
         _train(lonely, tmp_path / "t2")
+
+
+def test_time_budget_ends_the_epoch_in_progress_and_keeps_its_model(dataset, tmp_path, capsys):
+    checkpoint = _train(dataset, tmp_path / "budget", "epochs=3", "max_minutes=1e-6", "load_workers=3")
+    assert "max_minutes=1e-06 reached after step 1" in capsys.readouterr().out
+    metrics = load_checkpoint(checkpoint).metadata.metrics
+    assert metrics["steps"] == 1 and len(metrics["history"]) == 1 and metrics["val"]["n"] > 0
+
+
+def test_gpu_options_are_checked_on_a_cpu(dataset, tmp_path):
+    with pytest.raises(ConfigError, match="amp='bf16' needs device=cuda"):
+        _train(dataset, tmp_path / "bf16", "amp=bf16", "device=cpu")
+    with pytest.raises(ConfigError, match="max_minutes"):
+        _train(dataset, tmp_path / "zero", "max_minutes=0")
+
+
+def test_batched_preprocessing_equals_the_classifier_s_own(trained, dataset):
+    _, checkpoint = trained
+    classifier = load_checkpoint(checkpoint)
+    images = np.stack([classifier.load_image(dataset / r["path"]) for r in _rows(dataset)[:5]])
+    expected = torch.cat([classifier.preprocess(image) for image in images])
+    assert torch.equal(preprocess_batch(classifier, images, torch.device("cpu")), expected)

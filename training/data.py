@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,17 +57,25 @@ def generation_config(dataset: Path) -> dict[str, Any]:
 
 
 def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,
-               keep_walls: bool = False) -> SplitData:
-    """The images of ``split`` at ``size`` × ``size`` (walls kept black with ``keep_walls``); at most ``max_images`` (evenly spaced)."""
+               keep_walls: bool = False, workers: int = 1) -> SplitData:
+    """The images of ``split`` at ``size`` × ``size`` (walls kept black with ``keep_walls``); at most ``max_images`` (evenly spaced).
+
+    ``workers`` threads decode in parallel (OpenCV releases the GIL): a GPU machine's cores read a
+    data set of 500 px PNGs in seconds rather than minutes.
+    """
     chosen = [r for r in rows if r["split"] == split]
     if max_images is not None and len(chosen) > max_images:
         chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, max_images).astype(int)]
     images = np.zeros((len(chosen), size, size), dtype=np.uint8)
-    for i, row in enumerate(chosen):
-        try:
-            images[i] = load_map_image(dataset / row["path"], size, keep_walls=keep_walls)
-        except MapImageError as error:
-            raise DatasetError(f"data set {dataset}, split {split}: {error}") from None
+
+    def read(i: int) -> None:
+        images[i] = load_map_image(dataset / chosen[i]["path"], size, keep_walls=keep_walls)
+
+    try:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(read, range(len(chosen))))
+    except MapImageError as error:
+        raise DatasetError(f"data set {dataset}, split {split}: {error}") from None
     labels = np.array([CLASS_NAMES.index(r["label"]) for r in chosen], dtype=np.int64)
     return SplitData(split, images, labels, chosen)
 

@@ -12,6 +12,7 @@ so a tracking failure loses nothing.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import json
@@ -67,10 +68,29 @@ def validate(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"zoom_range={list(cfg['zoom_range'])!r} must be [low, high] with 0.1 ≤ low ≤ high ≤ 1")
     if cfg["max_steps_per_epoch"] is not None:
         check_range("max_steps_per_epoch", cfg["max_steps_per_epoch"], low=1, integer=True)
+    if cfg["max_minutes"] is not None:
+        check_range("max_minutes", cfg["max_minutes"], low=0.0, low_open=True)
+    check_choice("amp", cfg["amp"], ("auto", "off", "bf16"))
+    check_range("load_workers", cfg["load_workers"], low=1, high=256, integer=True)
 
 
-def _to_batch(classifier: Classifier, images: np.ndarray, device: torch.device) -> torch.Tensor:
-    return torch.cat([classifier.preprocess(np.ascontiguousarray(image)) for image in images]).to(device)
+def autocast(cfg: dict[str, Any], device: torch.device) -> Any:
+    """bf16 autocast for the forward pass on CUDA (``amp=auto`` or ``bf16``); a no-op context on CPU or ``amp=off``."""
+    if cfg["amp"] == "bf16" and device.type != "cuda":
+        raise ConfigError("amp='bf16' needs device=cuda; use amp=auto (bf16 on CUDA, off on CPU) or amp=off")
+    enabled = device.type == "cuda" and cfg["amp"] != "off"
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
+
+
+def preprocess_batch(classifier: Classifier, images: np.ndarray, device: torch.device) -> torch.Tensor:
+    """``classifier.preprocess`` of every image, done on ``device`` for the whole batch (the same arithmetic)."""
+    size = classifier.input_size
+    if images.dtype != np.uint8 or images.shape[1:] != (size, size):
+        raise ValueError(f"classifier input must be grey uint8 images of shape {(size, size)}, got {images.dtype} {images.shape[1:]}")
+    grey = torch.from_numpy(np.ascontiguousarray(images)).to(device).to(torch.float32).div_(255.0)
+    mean = torch.tensor(classifier.metadata.normalisation["mean"], dtype=torch.float32, device=device).view(1, 3, 1, 1)
+    std = torch.tensor(classifier.metadata.normalisation["std"], dtype=torch.float32, device=device).view(1, 3, 1, 1)
+    return (grey.unsqueeze(1).expand(-1, 3, -1, -1) - mean) / std
 
 
 def _load_pretrained(model: torch.nn.Module, path: str) -> None:
@@ -85,20 +105,21 @@ def _load_pretrained(model: torch.nn.Module, path: str) -> None:
         raise ConfigError(f"pretrained={path!r} does not fit EfficientNet-B1 (missing {missing[:3]}, unexpected {unexpected[:3]})")
 
 
-def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device) -> np.ndarray:
-    """P(explored) for every image, in batches, forward only."""
+def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
+            cast: Any = contextlib.nullcontext()) -> np.ndarray:
+    """P(explored) for every image, in batches, forward only (under ``cast``, e.g. ``autocast``)."""
     module = classifier.module.eval()
     out = []
-    with torch.inference_mode():
+    with torch.inference_mode(), cast:
         for start in range(0, len(images), batch_size):
-            logits = module(_to_batch(classifier, images[start : start + batch_size], device))
+            logits = module(preprocess_batch(classifier, images[start : start + batch_size], device))
             out.append(torch.softmax(logits.float(), dim=1)[:, 1].cpu().numpy())
     return np.concatenate(out) if out else np.zeros(0)
 
 
 def _loss_and_accuracy(classifier: Classifier, split: SplitData, batch_size: int, device: torch.device,
-                       criterion: torch.nn.Module) -> tuple[float, float, np.ndarray]:
-    p = predict(classifier, split.images, batch_size, device)
+                       criterion: torch.nn.Module, cast: Any) -> tuple[float, float, np.ndarray]:
+    p = predict(classifier, split.images, batch_size, device, cast)
     probs = torch.from_numpy(np.stack([1 - p, p], axis=1)).clamp_min(1e-7)
     loss = float(criterion(probs.log().to(device), torch.from_numpy(split.labels).to(device)).item())
     return loss, float(np.mean((p >= 0.5) == (split.labels == 1))), p
@@ -131,6 +152,7 @@ def train(cfg: dict[str, Any]) -> Path:
     # A barely trained B1 in eval mode drives activations into subnormal floats, which are slow on CPU.
     torch.set_flush_denormal(True)
     device = resolve_device(str(cfg["device"]))
+    autocast(cfg, device)
     dataset = Path(cfg["dataset_dir"]).expanduser().resolve()
     out_dir = Path(cfg["output_dir"]).expanduser().resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -139,7 +161,7 @@ def train(cfg: dict[str, Any]) -> Path:
     rule = rule_from_mapping(dict(generated.get("labels", {})))
     size = int(cfg["input_size"])
     keep_walls = cfg["downscale"] == "walls"
-    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), keep_walls)
+    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), keep_walls, int(cfg["load_workers"]))
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
@@ -166,6 +188,9 @@ def train(cfg: dict[str, Any]) -> Path:
     epoch, step_in_epoch, global_step = state.get("epoch", 0), state.get("step_in_epoch", 0), state.get("global_step", 0)
     history, best_loss, bad_epochs = state.get("history", []), state.get("best_loss", math.inf), state.get("bad_epochs", 0)
     stopped = state.get("stopped", False)
+    # The budget counts this process's training time; a resumed run gets a fresh one.
+    deadline = time.monotonic() + 60.0 * float(cfg["max_minutes"]) if cfg["max_minutes"] is not None else math.inf
+    out_of_time = False
     while epoch < int(cfg["epochs"]) and not stopped:
         order = np.random.default_rng([int(cfg["seed"]), epoch]).permutation(len(train_split.labels))
         model.train()
@@ -178,8 +203,9 @@ def train(cfg: dict[str, Any]) -> Path:
             images = augment(train_split.images[idx], np.random.default_rng([int(cfg["seed"]), global_step]),
                              float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]), keep_walls)
             targets = torch.from_numpy(train_split.labels[idx]).to(device)
-            logits = model(_to_batch(classifier, images, device))
-            loss = criterion(logits, targets)
+            with autocast(cfg, device):
+                logits = model(preprocess_batch(classifier, images, device))
+            loss = criterion(logits.float(), targets)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()
@@ -189,7 +215,10 @@ def train(cfg: dict[str, Any]) -> Path:
             if global_step % int(cfg["save_every_steps"]) == 0:
                 _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, step + 1, global_step, history, best_loss, bad_epochs, stopped),
                                                          "running": running, "mlflow_run_id": tracker.run_id})
-        val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, batch, device, criterion)
+            if time.monotonic() > deadline:
+                out_of_time = True
+                break
+        val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, batch, device, criterion, autocast(cfg, device))
         model.train()
         record = {"epoch": epoch + 1, "step": global_step, "train_loss": running[0] / max(1, running[2]),
                   "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss, "val_accuracy": val_acc}
@@ -205,6 +234,9 @@ def train(cfg: dict[str, Any]) -> Path:
         else:
             bad_epochs += 1
             stopped = bad_epochs >= int(cfg["patience"])
+        if out_of_time:
+            print(f"max_minutes={cfg['max_minutes']} reached after step {global_step}: this epoch ended early; stopping", flush=True)
+            stopped = True
         epoch, step_in_epoch = epoch + 1, 0
         _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, 0, global_step, history, best_loss, bad_epochs, stopped),
                                                  "mlflow_run_id": tracker.run_id})
@@ -219,7 +251,7 @@ def _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_ste
     for name in ("val", "test"):
         split = splits[name]
         if len(split.labels):
-            p = predict(classifier, split.images, int(cfg["batch_size"]), device)
+            p = predict(classifier, split.images, int(cfg["batch_size"]), device, autocast(cfg, device))
             probabilities[name] = p
             metrics[name] = binary_metrics(split.labels, p)
     target = _write_checkpoint(cfg, classifier, _summary(dataset, splits, rows), metrics)

@@ -19,7 +19,10 @@ zoom_probability: 0.5      # share of training images shrunk onto an unknown can
 zoom_range: [0.5, 1.0]     # their scale factor
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
 device: auto               # auto: CUDA when present
+amp: auto                  # auto: bf16 autocast on CUDA, off on CPU | off | bf16
+max_minutes: null          # wall-clock budget of this process's training; the epoch in progress ends early
 threads: 2
+load_workers: 2            # threads decoding the data set's PNGs
 seed: 0
 save_every_steps: 100      # resume state cadence
 fp16_weights: true         # store the checkpoint weights as fp16 (~13 MB)
