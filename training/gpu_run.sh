@@ -3,7 +3,8 @@
 # train EfficientNet-B1 on CUDA in the time left, evaluate on the held-out KTH buildings.
 #
 #   bash training/gpu_run.sh prepare   # here: .gpu_site/ with the pure-Python packages the GPU image lacks
-#   bash training/gpu_run.sh run       # there, with .gpu_site carried; results in $OUT (or training_runs/gpu)
+#   bash training/gpu_run.sh run [key=value ...]   # there, with .gpu_site carried; results in $OUT (or training_runs/gpu)
+#                                      # the key=value pairs are passed on to training.train (e.g. zoom_probability=0.3)
 #
 # The GPU image has torch, torchvision, numba, OpenCV, scikit-learn and joblib but not hydra-core,
 # omegaconf or antlr4 (all pure Python), and no explorekit install: `prepare` copies those three from
@@ -42,7 +43,7 @@ run() {
     "$python" -m training.train dataset_dir="$data" output_dir="$data-run" \
         checkpoint_out="$out/termination_b1.pt" device="${DEVICE:-cuda}" input_size="${INPUT_SIZE:-256}" batch_size="${BATCH:-64}" \
         lr="${LR:-3.0e-4}" epochs=200 patience=8 max_minutes="$("$python" -c "print($left_s / 60)")" threads="$cores" \
-        load_workers="$cores" save_every_steps=1000000 progress=false mlflow.enabled=false 2>&1 | tee "$out/train.log"
+        load_workers="$cores" save_every_steps=1000000 progress=false mlflow.enabled=false "$@" 2>&1 | tee "$out/train.log"
     cp "$data-run/metrics.json" "$out/"
     "$python" -m training.evaluate "$data/${EVAL_SPLIT:-test}" --checkpoint "$out/termination_b1.pt" --out "$out/heldout"
     echo "total $(( $(date +%s) - start )) s"
@@ -50,6 +51,6 @@ run() {
 
 case "${1:-}" in
     prepare) prepare ;;
-    run) run ;;
-    *) echo "usage: bash training/gpu_run.sh prepare|run" >&2; exit 2 ;;
+    run) shift; run "$@" ;;
+    *) echo "usage: bash training/gpu_run.sh prepare | run [training.train overrides]" >&2; exit 2 ;;
 esac
