@@ -13,6 +13,7 @@ from explorekit.grid import CellState, OccupancyGrid
 
 _RING = np.ones((3, 3), dtype=np.uint8)
 _SNAP_WINDOWS_ARRAY = np.array([2, 5, 10, 20, 40, 80], dtype=np.int64)
+_NO_FIELD = np.zeros((1, 1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,26 +62,32 @@ def detect_frontiers(known: OccupancyGrid, min_size_cells: int = 1) -> list[Fron
     return frontiers
 
 
-def snap_to_reachable(frontier: Frontier, reachable: np.ndarray) -> tuple[int, int] | None:
+def snap_to_reachable(
+    frontier: Frontier, reachable: np.ndarray, distances: np.ndarray | None = None
+) -> tuple[int, int] | None:
     """The reachable cell nearest (Euclidean) to the frontier's centroid cell, searched in growing windows;
     None if none.
 
+    A cell is reachable where ``reachable`` holds and, when a distance field is given, its distance is
+    finite. The runner passes the decision's field this way rather than building
+    ``reachable & isfinite(distances)`` over the whole grid, which cost more than all the searches.
     It snaps the centroid cell, which lies on the chain, not the chain's mean: the mean of an arc at the
     edge of the sensor's range lies deep inside the known area, often under the robot, and a goal there
     would look at nothing new. Ties go to the first cell in raster order.
     """
-    r, c = _snap(reachable, frontier.centroid_cell[0], frontier.centroid_cell[1], _SNAP_WINDOWS_ARRAY)
+    field = _NO_FIELD if distances is None else distances
+    r, c = _snap(reachable, field, distances is not None, frontier.centroid_cell[0], frontier.centroid_cell[1], _SNAP_WINDOWS_ARRAY)
     return None if r < 0 else (int(r), int(c))
 
 
 @numba.njit(cache=True, nogil=True)
-def _snap(reachable, r0, c0, windows):  # pragma: no cover - compiled
+def _snap(reachable, field, use_field, r0, c0, windows):  # pragma: no cover - compiled
     height, width = reachable.shape
     for half in windows:
         best, best_r, best_c = -1, -1, -1
         for r in range(max(0, r0 - half), min(height, r0 + half + 1)):
             for c in range(max(0, c0 - half), min(width, c0 + half + 1)):
-                if reachable[r, c]:
+                if reachable[r, c] and (not use_field or field[r, c] < np.inf):
                     d2 = (r - r0) * (r - r0) + (c - c0) * (c - c0)
                     if best < 0 or d2 < best:
                         best, best_r, best_c = d2, r, c

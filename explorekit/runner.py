@@ -207,11 +207,10 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             distances = distance_field(passable, robot_cell, res)
             timings["distance"] += time.perf_counter() - t
             t = time.perf_counter()
-            finite = np.isfinite(distances) & clear
             frontiers: list[Frontier] = []
             unreachable = 0
             for f in raw_frontiers:
-                cell = snap_to_reachable(f, finite)
+                cell = snap_to_reachable(f, clear, distances)
                 if cell is None:
                     unreachable += 1
                 elif not blacklist.blocks(f.centroid_cell, cell):

@@ -90,6 +90,7 @@ def test_unseen_part_holds_only_the_chain_cells_near_the_goal_that_still_border_
 def test_snap_equals_the_numpy_reference_on_every_frontier_of_a_real_partial_map(main_map):
     from benchmarks.baselines import numpy_snap
     from explorekit.maps import traversable_mask
+    from explorekit.planning import distance_field
 
     known = main_map.grid.with_data(main_map.grid.data.copy())
     rng = np.random.default_rng(3)
@@ -101,3 +102,11 @@ def test_snap_equals_the_numpy_reference_on_every_frontier_of_a_real_partial_map
     for reachable in (traversable_mask(known, 0.2), traversable_mask(known, 1.5)):
         for f in frontiers:
             assert snap_to_reachable(f, reachable) == numpy_snap(f, reachable)
+    clear = traversable_mask(known, 0.2)
+    start = tuple(np.argwhere(clear)[len(np.argwhere(clear)) // 2])
+    distances = distance_field(clear, start, 0.1)
+    searched = clear & np.isfinite(distances)
+    assert 0 < searched.sum() < clear.sum()  # some clear cells lie out of the search's reach
+    snapped = [snap_to_reachable(f, clear, distances) for f in frontiers]
+    assert snapped == [numpy_snap(f, searched) for f in frontiers]
+    assert snapped != [snap_to_reachable(f, clear) for f in frontiers]
