@@ -143,3 +143,11 @@ def test_batched_preprocessing_equals_the_classifier_s_own(trained, dataset):
     images = np.stack([classifier.load_image(dataset / r["path"]) for r in _rows(dataset)[:5]])
     expected = torch.cat([classifier.preprocess(image) for image in images])
     assert torch.equal(preprocess_batch(classifier, images, torch.device("cpu")), expected)
+
+
+def test_episode_balanced_training_is_recorded_in_the_checkpoint(dataset, tmp_path):
+    checkpoint = _train(dataset, tmp_path / "episode", "balance=episode", "late_weight=5")
+    config = load_checkpoint(checkpoint).metadata.training_data["config"]
+    assert (config["balance"], config["late_weight"]) == ("episode", 5)
+    with pytest.raises(ConfigError, match="balance"):
+        _train(dataset, tmp_path / "bogus", "balance=by_room")

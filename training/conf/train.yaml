@@ -14,7 +14,8 @@ max_test_images: null
 lr: 1.0e-4                 # Adam
 weight_decay: 0.0
 patience: 3                # early stopping on validation loss
-balance: class_weights     # class_weights | none
+balance: class_weights     # class_weights (loss weights) | episode (each episode shows both labels equally often, training.sampling) | none
+late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded

@@ -1,0 +1,56 @@
+"""Episode-balanced sampling: each episode shows both labels equally often, whatever its own label ratio."""
+
+import numpy as np
+import pytest
+
+from training.sampling import EpisodeBalancedSampler
+
+
+def _episode(building: str, not_explored: int, explored: int) -> tuple[list[dict[str, str]], list[int]]:
+    n = not_explored + explored
+    rows = [{"building": building, "run": "0", "coverage": f"{(i + 1) / n:.4f}"} for i in range(n)]
+    return rows, [0] * not_explored + [1] * explored
+
+
+def _data(*episodes):
+    rows, labels = [], []
+    for building, not_explored, explored in episodes:
+        r, lab = _episode(building, not_explored, explored)
+        rows += r
+        labels += lab
+    return rows, np.array(labels)
+
+
+def test_every_episode_gives_both_labels_equally_often():
+    rows, labels = _data(("large", 90, 10), ("small", 5, 15))
+    drawn = EpisodeBalancedSampler(rows, labels).batch(40_000, np.random.default_rng(0))
+    buildings = np.array([rows[i]["building"] for i in drawn])
+    for building in ("large", "small"):
+        mine = labels[drawn[buildings == building]]
+        assert abs(mine.mean() - 0.5) < 0.02, building
+        assert abs(len(mine) / len(drawn) - 0.5) < 0.02
+    # a plain shuffle of the same rows: the label follows the building
+    assert labels[:100].mean() == pytest.approx(0.1) and labels[100:].mean() == pytest.approx(0.75)
+
+
+def test_late_weight_favours_the_last_not_explored_snapshots():
+    rows, labels = _data(("a", 50, 10))
+    coverage = np.array([float(r["coverage"]) for r in rows])
+
+    def mean_not_explored_coverage(late_weight: float) -> float:
+        drawn = EpisodeBalancedSampler(rows, labels, late_weight).batch(20_000, np.random.default_rng(1))
+        return float(coverage[drawn[labels[drawn] == 0]].mean())
+
+    plain, tilted = mean_not_explored_coverage(0.0), mean_not_explored_coverage(20.0)
+    assert plain == pytest.approx(coverage[:50].mean(), abs=0.01)
+    assert tilted > coverage[:50].max() - 0.1 > plain
+
+
+def test_an_episode_with_one_label_is_drawn_with_it_and_batches_are_seeded():
+    rows, labels = _data(("both", 3, 3), ("only_explored", 0, 4))
+    sampler = EpisodeBalancedSampler(rows, labels)
+    drawn = sampler.batch(1000, np.random.default_rng(2))
+    assert set(labels[drawn[drawn >= 6]]) == {1}
+    assert np.array_equal(drawn, sampler.batch(1000, np.random.default_rng(2)))
+    with pytest.raises(ValueError, match="3 manifest rows for 2 labels"):
+        EpisodeBalancedSampler(rows[:3], labels[:2])
