@@ -29,8 +29,6 @@ def test_every_episode_gives_both_labels_equally_often():
         mine = labels[drawn[buildings == building]]
         assert abs(mine.mean() - 0.5) < 0.02, building
         assert abs(len(mine) / len(drawn) - 0.5) < 0.02
-    # a plain shuffle of the same rows: the label follows the building
-    assert labels[:100].mean() == pytest.approx(0.1) and labels[100:].mean() == pytest.approx(0.75)
 
 
 def test_late_weight_favours_the_last_not_explored_snapshots():

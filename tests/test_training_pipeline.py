@@ -145,9 +145,13 @@ def test_batched_preprocessing_equals_the_classifier_s_own(trained, dataset):
     assert torch.equal(preprocess_batch(classifier, images, torch.device("cpu")), expected)
 
 
-def test_episode_balanced_training_is_recorded_in_the_checkpoint(dataset, tmp_path):
-    checkpoint = _train(dataset, tmp_path / "episode", "balance=episode", "late_weight=5")
-    config = load_checkpoint(checkpoint).metadata.training_data["config"]
+def test_episode_balanced_training_draws_other_batches_and_is_recorded(dataset, tmp_path):
+    episode = load_checkpoint(_train(dataset, tmp_path / "episode", "balance=episode", "late_weight=5"))
+    plain = load_checkpoint(_train(dataset, tmp_path / "plain", "balance=none"))
+    config = episode.metadata.training_data["config"]
     assert (config["balance"], config["late_weight"]) == ("episode", 5)
+    # same seed, same unweighted loss: only the batches differ
+    weights = [dict(c.module.named_parameters())["classifier.1.weight"] for c in (episode, plain)]
+    assert not torch.equal(*weights)
     with pytest.raises(ConfigError, match="balance"):
         _train(dataset, tmp_path / "bogus", "balance=by_room")

@@ -33,22 +33,21 @@ class EpisodeBalancedSampler:
         for i, row in enumerate(rows):
             groups[(row["building"], row["run"])][int(labels[i])].append(i)
         coverage = np.array([float(row["coverage"]) for row in rows])
-        self._groups: list[tuple[np.ndarray, np.ndarray]] = []
-        self._episode_of_group: list[int] = []
-        for episode, by_label in enumerate(groups.values()):
+        # per episode, per label present: (image indices, cumulative draw probabilities)
+        self._episodes: list[list[tuple[np.ndarray, np.ndarray]]] = []
+        for by_label in groups.values():
+            draws = []
             for label, members in sorted(by_label.items()):
                 index = np.array(members)
                 weight = np.exp(late_weight * coverage[index]) if label == 0 else np.ones(len(index))
-                self._groups.append((index, np.cumsum(weight) / weight.sum()))
-                self._episode_of_group.append(episode)
-        self.episodes = len(groups)
-        self._groups_of_episode = [np.flatnonzero(np.array(self._episode_of_group) == e) for e in range(self.episodes)]
+                draws.append((index, np.cumsum(weight) / weight.sum()))
+            self._episodes.append(draws)
 
     def batch(self, size: int, rng: np.random.Generator) -> np.ndarray:
         """``size`` image indices, drawn with replacement."""
         out = np.empty(size, dtype=np.int64)
-        for k, episode in enumerate(rng.integers(self.episodes, size=size)):
-            choices = self._groups_of_episode[episode]
-            index, cumulative = self._groups[int(choices[rng.integers(len(choices))])]
+        for k, episode in enumerate(rng.integers(len(self._episodes), size=size)):
+            draws = self._episodes[episode]
+            index, cumulative = draws[int(rng.integers(len(draws)))]
             out[k] = index[min(int(np.searchsorted(cumulative, rng.random(), side="right")), len(index) - 1)]
         return out

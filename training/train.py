@@ -1,8 +1,8 @@
 """Fine-tuning the termination classifier: EfficientNet-B1, 2 classes, on a generated data set.
 
 ``python -m training.train [overrides]`` (config ``training/conf/train.yaml``). Adam, class-weighted
-cross entropy or episode-balanced batches (``training.sampling``), 90° rotation, flip and zoom-out augmentation, early stopping on validation loss. A resume state
-is saved every ``save_every_steps`` steps and after every epoch in ``output_dir``; rerunning the same
+cross entropy or episode-balanced batches (``training.sampling``), 90° rotation, flip and zoom-out
+augmentation, early stopping on validation loss. A resume state is saved every ``save_every_steps`` steps and after every epoch in ``output_dir``; rerunning the same
 command continues from it and reaches the same step count as an uninterrupted run. The best
 validation model is written as an ``explorekit.model`` checkpoint with the label-rule version, the
 training-data summary and the validation and test (held-out buildings) metrics. MLflow receives the
@@ -174,7 +174,7 @@ def train(cfg: dict[str, Any]) -> Path:
     model = build_model().to(device)
     if cfg["pretrained"]:
         _load_pretrained(model, str(cfg["pretrained"]))
-    # NHWC convolutions: 25 % more training images/s on the 2-core CPU (B1, 128 px, batch 16), faster on CUDA too.
+    # NHWC convolutions: 29 instead of 23 training images/s on the 2-core CPU (B1, 128 px, batch 16).
     model = model.to(memory_format=torch.channels_last)
     classifier = Classifier(module=model, metadata=metadata, weights_sha256="")
     optimizer = torch.optim.Adam(model.parameters(), lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
