@@ -5,9 +5,11 @@ holding the weights, their sha256 and the metadata that training and inference m
 (architecture, input size, class names, label-rule version, preprocessing, rendering, training
 data summary, metrics). ``load_checkpoint`` refuses anything else with a ``CheckpointError``.
 
-Preprocessing: the grey map image (uint8) is scaled to [0, 1], copied to three channels and
-normalised with the ImageNet mean/std, the statistics of the pretrained weights the paper
-fine-tuned; the values used are stored in the checkpoint, and inference reads them from there.
+Preprocessing: the grey map image (uint8) becomes three channels in [0, 1] by the checkpoint's
+``encoding`` (``explorekit.input_encoding``: the grey value copied three times, or grey, frontier
+and occupied masks), normalised with the ImageNet mean/std, the statistics of the pretrained
+weights the paper fine-tuned; the values used are stored in the checkpoint, and inference reads
+them from there.
 
 ``get_classifier`` caches one model per checkpoint file for the whole process, so the ``cnn``
 termination criterion and the saliency providers share it. torch is imported lazily by callers:
@@ -31,6 +33,7 @@ import numpy as np
 import torch
 import torchvision
 
+from explorekit.input_encoding import ENCODINGS, encode
 from explorekit.render import DEFAULT_MARGIN_M, DEFAULT_SIZE
 
 ARCHITECTURE = "torchvision.efficientnet_b1"
@@ -56,7 +59,8 @@ class CheckpointMetadata:
     """What a checkpoint says about its model; everything inference needs to reproduce training.
 
     ``normalisation`` holds the per-channel ``mean`` and ``std`` applied after scaling to [0, 1];
-    ``render`` holds the ``margin_m`` and ``interpolation`` used to draw the training images.
+    ``render`` holds the ``margin_m`` and ``interpolation`` used to draw the training images;
+    ``encoding`` how the grey image becomes three channels (checkpoints from before it are ``grey``).
     """
 
     architecture: str = ARCHITECTURE
@@ -69,8 +73,11 @@ class CheckpointMetadata:
         default_factory=lambda: {"mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
     )
     render: dict[str, Any] = field(default_factory=lambda: {"margin_m": DEFAULT_MARGIN_M, "interpolation": "nearest"})
+    encoding: str = "grey"
 
     def __post_init__(self) -> None:
+        if self.encoding not in ENCODINGS:
+            raise CheckpointError(f"checkpoint encoding={self.encoding!r} is not one of {ENCODINGS}")
         if not isinstance(self.input_size, int) or not 32 <= self.input_size <= 4096:
             raise CheckpointError(f"checkpoint input_size={self.input_size!r} must be an integer in [32, 4096]")
         for key in ("mean", "std"):
@@ -95,17 +102,20 @@ class Classifier:
         return self.metadata.input_size
 
     def preprocess(self, image: np.ndarray) -> torch.Tensor:
-        """Grey uint8 image (input_size²) → normalised float tensor [1, 3, H, W]."""
+        """Grey uint8 image (input_size²) → encoded, normalised float tensor [1, 3, H, W]."""
         image = np.asarray(image)
         expected = (self.input_size, self.input_size)
         if image.dtype != np.uint8 or image.shape != expected:
             raise ValueError(
                 f"classifier input must be a grey uint8 image of shape {expected}, got {image.dtype} {image.shape}"
             )
-        grey = torch.from_numpy(image).to(torch.float32).div_(255.0)
-        mean = torch.tensor(self.metadata.normalisation["mean"], dtype=torch.float32).view(3, 1, 1)
-        std = torch.tensor(self.metadata.normalisation["std"], dtype=torch.float32).view(3, 1, 1)
-        return ((grey.expand(3, *expected) - mean) / std).unsqueeze(0)
+        return self.normalise(encode(torch.from_numpy(image).unsqueeze(0), self.metadata.encoding))
+
+    def normalise(self, channels: torch.Tensor) -> torch.Tensor:
+        """Encoded channels ``[N, 3, H, W]`` → network input, with the checkpoint's mean/std."""
+        mean = torch.tensor(self.metadata.normalisation["mean"], dtype=torch.float32, device=channels.device).view(1, 3, 1, 1)
+        std = torch.tensor(self.metadata.normalisation["std"], dtype=torch.float32, device=channels.device).view(1, 3, 1, 1)
+        return (channels - mean) / std
 
     def load_image(self, path: str | Path) -> np.ndarray:
         """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""

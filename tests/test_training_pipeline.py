@@ -73,6 +73,10 @@ def test_trained_checkpoint_is_read_by_evaluate(trained, dataset, tmp_path, caps
     meta = classifier.metadata
     assert meta.input_size == 64 and meta.label_rule_version == LABEL_RULE_VERSION
     assert meta.training_data["splits"]["train"]["images"] > 0 and meta.metrics["steps"] == 2
+    assert meta.encoding == "frontier"
+    point = meta.metrics["operating_point"]
+    assert point["max_val_false_explored"] == 0.01 and 0.0 < point["val_threshold"] < 1.0
+    assert meta.metrics["val"]["false_explored_rate"] <= 0.01
     report = evaluate_termination(dataset / "val", checkpoint, tmp_path)
     n_val = sum(r["split"] == "val" for r in _rows(dataset))
     assert report.metrics["n"] == n_val and report.confusion_png.is_file()

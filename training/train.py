@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from explorekit.input_encoding import ENCODINGS, encode
 from explorekit.model import (
     CLASS_NAMES,
     CheckpointMetadata,
@@ -38,6 +39,7 @@ from training.conf_io import load_config
 from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
 from training.labels import rule_from_mapping
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
+from training.operating_point import fold_margin, lowest_threshold
 from training.sampling import EpisodeBalancedSampler
 
 RESUME_FILE = "resume.pt"
@@ -65,6 +67,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_choice("downscale", cfg["downscale"], ("area", "walls"))
+    check_choice("encoding", cfg["encoding"], ENCODINGS)
     low, high = cfg["zoom_range"]
     if not 0.1 <= low <= high <= 1.0:
         raise ConfigError(f"zoom_range={list(cfg['zoom_range'])!r} must be [low, high] with 0.1 ≤ low ≤ high ≤ 1")
@@ -72,6 +75,8 @@ def validate(cfg: dict[str, Any]) -> None:
         check_range("max_steps_per_epoch", cfg["max_steps_per_epoch"], low=1, integer=True)
     if cfg["max_minutes"] is not None:
         check_range("max_minutes", cfg["max_minutes"], low=0.0, low_open=True)
+    if cfg["max_val_false_explored"] is not None:
+        check_range("max_val_false_explored", cfg["max_val_false_explored"], low=0.0, high=1.0)
     check_choice("amp", cfg["amp"], ("auto", "off", "bf16"))
     check_range("load_workers", cfg["load_workers"], low=1, high=256, integer=True)
 
@@ -89,10 +94,8 @@ def preprocess_batch(classifier: Classifier, images: np.ndarray, device: torch.d
     size = classifier.input_size
     if images.dtype != np.uint8 or images.shape[1:] != (size, size):
         raise ValueError(f"classifier input must be grey uint8 images of shape {(size, size)}, got {images.dtype} {images.shape[1:]}")
-    grey = torch.from_numpy(np.ascontiguousarray(images)).to(device).to(torch.float32).div_(255.0)
-    mean = torch.tensor(classifier.metadata.normalisation["mean"], dtype=torch.float32, device=device).view(1, 3, 1, 1)
-    std = torch.tensor(classifier.metadata.normalisation["std"], dtype=torch.float32, device=device).view(1, 3, 1, 1)
-    return (grey.unsqueeze(1).expand(-1, 3, -1, -1) - mean) / std
+    grey = torch.from_numpy(np.ascontiguousarray(images)).to(device)
+    return classifier.normalise(encode(grey, classifier.metadata.encoding))
 
 
 def _load_pretrained(model: torch.nn.Module, path: str) -> None:
@@ -107,16 +110,21 @@ def _load_pretrained(model: torch.nn.Module, path: str) -> None:
         raise ConfigError(f"pretrained={path!r} does not fit EfficientNet-B1 (missing {missing[:3]}, unexpected {unexpected[:3]})")
 
 
-def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
-            cast: Any = contextlib.nullcontext()) -> np.ndarray:
-    """P(explored) for every image, in batches, forward only (under ``cast``, e.g. ``autocast``)."""
+def logits(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
+           cast: Any = contextlib.nullcontext()) -> torch.Tensor:
+    """The network's two logits for every image ``[N, 2]`` (fp32, CPU), in batches, forward only (under ``cast``)."""
     module = classifier.module.eval()
     out = []
     with torch.inference_mode(), cast:
         for start in range(0, len(images), batch_size):
-            logits = module(preprocess_batch(classifier, images[start : start + batch_size], device))
-            out.append(torch.softmax(logits.float(), dim=1)[:, 1].cpu().numpy())
-    return np.concatenate(out) if out else np.zeros(0)
+            out.append(module(preprocess_batch(classifier, images[start : start + batch_size], device)).float().cpu())
+    return torch.cat(out) if out else torch.zeros((0, 2))
+
+
+def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
+            cast: Any = contextlib.nullcontext()) -> np.ndarray:
+    """P(explored) for every image, in batches, forward only (under ``cast``, e.g. ``autocast``)."""
+    return torch.softmax(logits(classifier, images, batch_size, device, cast), dim=1)[:, 1].numpy()
 
 
 def _loss_and_accuracy(classifier: Classifier, split: SplitData, batch_size: int, device: torch.device,
@@ -170,7 +178,7 @@ def train(cfg: dict[str, Any]) -> Path:
     train_split, val_split = splits["train"], splits["val"]
     render = {"margin_m": float(generated.get("margin_m", 10.0)),
               "interpolation": "walls" if keep_walls else str(generated.get("interpolation", "area"))}
-    metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render)
+    metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render, encoding=str(cfg["encoding"]))
     model = build_model().to(device)
     if cfg["pretrained"]:
         _load_pretrained(model, str(cfg["pretrained"]))
@@ -251,8 +259,10 @@ def train(cfg: dict[str, Any]) -> Path:
 
 
 def _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device) -> Path:  # noqa: PLR0913
-    """Evaluate the best model on val and test, write the checkpoint, then the figures and MLflow."""
+    """Set the operating point on val, evaluate on val and test, write the checkpoint, then the figures and MLflow."""
     metrics: dict[str, Any] = {"steps": global_step, "epochs": len(history), "history": history}
+    if cfg["max_val_false_explored"] is not None:
+        metrics["operating_point"] = _set_operating_point(cfg, classifier, splits["val"], device)
     probabilities = {}
     for name in ("val", "test"):
         split = splits[name]
@@ -277,6 +287,18 @@ def _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_ste
     return target
 
 
+def _set_operating_point(cfg: dict[str, Any], classifier: Classifier, val: SplitData, device: torch.device) -> dict[str, float]:
+    """Fold the lowest threshold with at most ``max_val_false_explored`` false-explored val maps into the head."""
+    if len(set(val.labels.tolist())) < 2:
+        raise DatasetError(f"max_val_false_explored={cfg['max_val_false_explored']} needs val maps of both classes, "
+                           f"the val split has {val.counts()}; set max_val_false_explored=null to keep P(explored) ≥ 0.5")
+    z = logits(classifier, val.images, int(cfg["batch_size"]), device, autocast(cfg, device))
+    margin = lowest_threshold(val.labels, (z[:, 1] - z[:, 0]).numpy(), float(cfg["max_val_false_explored"]))
+    fold_margin(classifier.module, margin)
+    return {"max_val_false_explored": float(cfg["max_val_false_explored"]), "logit_margin": margin,
+            "val_threshold": float(torch.sigmoid(torch.tensor(margin)))}
+
+
 def _write_checkpoint(cfg: dict[str, Any], classifier: Classifier, summary: dict[str, Any], metrics: dict[str, Any]) -> Path:
     """Write ``classifier``'s current weights (fp16 when configured) as the ``checkpoint_out`` file.
 
@@ -289,6 +311,7 @@ def _write_checkpoint(cfg: dict[str, Any], classifier: Classifier, summary: dict
         training_data={**summary, "config": {k: v for k, v in cfg.items() if k != "mlflow"}},
         metrics=metrics,
         render=classifier.metadata.render,
+        encoding=classifier.metadata.encoding,
     )
     model = copy.deepcopy(classifier.module).half() if cfg["fp16_weights"] else classifier.module
     return save_checkpoint(Path(cfg["checkpoint_out"]).expanduser().resolve(), model, metadata)

@@ -4,6 +4,7 @@ dataset_dir: datasets/termination
 output_dir: training_runs/b1
 checkpoint_out: explorekit/data/termination_b1.pt
 input_size: 256            # 500 as in the paper; smaller for CPU
+encoding: frontier         # grey (the grey value in all 3 channels) | frontier (grey, frontier mask, occupied mask; explorekit.input_encoding)
 downscale: walls           # 500 px snapshots → input: walls (area, walls kept black) | area (plain averaging)
 batch_size: 16
 epochs: 10
@@ -13,6 +14,7 @@ max_val_images: null
 max_test_images: null
 lr: 1.0e-4                 # Adam
 weight_decay: 0.0
+max_val_false_explored: 0.01  # operating point: the lowest P(explored) threshold with at most this share of val not-explored maps called explored, folded into the head (training.operating_point); null keeps 0.5
 patience: 3                # early stopping on validation loss
 balance: class_weights     # class_weights (loss weights) | episode (each episode shows both labels equally often, training.sampling) | none
 late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
