@@ -159,3 +159,20 @@ def test_episode_balanced_training_draws_other_batches_and_is_recorded(dataset, 
     assert not torch.equal(*weights)
     with pytest.raises(ConfigError, match="balance"):
         _train(dataset, tmp_path / "bogus", "balance=by_room")
+
+
+def test_a_stage_continues_from_an_earlier_one_with_its_head_or_a_fresh_one(trained, dataset, tmp_path):
+    out, _ = trained
+    earlier = torch.load(out / "best_weights.pt", weights_only=True)
+    frozen = "lr=1e-12"  # Adam moves each weight by about lr per step: the loaded weights stay as they were
+    kept = load_checkpoint(_train(dataset, tmp_path / "kept", f"pretrained={out / 'best_weights.pt'}", "pretrained_head=true", frozen))
+    fresh = load_checkpoint(_train(dataset, tmp_path / "fresh", f"pretrained={out / 'best_weights.pt'}", frozen))
+    for name in ("classifier.1.weight", "features.0.0.weight"):
+        torch.testing.assert_close(kept.module.state_dict()[name], earlier[name], atol=1e-6, rtol=0)
+    torch.testing.assert_close(fresh.module.state_dict()["features.0.0.weight"], earlier["features.0.0.weight"], atol=1e-6, rtol=0)
+    # the fresh head is the seed's initial one, which the earlier run's two steps moved by about 1e-4
+    assert not torch.allclose(fresh.module.state_dict()["classifier.1.weight"], earlier["classifier.1.weight"], atol=1e-5, rtol=0)
+    headless = tmp_path / "headless.pt"
+    torch.save({k: v for k, v in earlier.items() if not k.startswith("classifier.")}, headless)
+    with pytest.raises(ConfigError, match="pretrained_head=true but pretrained=.* has no 2-class head"):
+        _train(dataset, tmp_path / "headless", f"pretrained={headless}", "pretrained_head=true")

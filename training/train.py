@@ -98,13 +98,24 @@ def preprocess_batch(classifier: Classifier, images: np.ndarray, device: torch.d
     return classifier.normalise(encode(grey, classifier.metadata.encoding))
 
 
-def _load_pretrained(model: torch.nn.Module, path: str) -> None:
-    """ImageNet (or other) B1 weights from a local file; the 2-class head stays freshly initialised."""
+def _load_pretrained(model: torch.nn.Module, path: str, keep_head: bool) -> None:
+    """B1 weights from a local file: ImageNet, or an earlier stage's state dict (``best_weights.pt``).
+
+    The 2-class head is freshly initialised unless ``keep_head``, which needs a file with a 2-class head
+    (continuing a stage at another learning rate, say).
+    """
     file = Path(path).expanduser()
     if not file.is_file():
         raise ConfigError(f"pretrained={path!r} is not a file; give a local EfficientNet-B1 state dict (explorekit never downloads)")
     state = torch.load(file, map_location="cpu", weights_only=True)
-    state = {k: v for k, v in state.items() if not k.startswith("classifier.")}
+    if keep_head:
+        head = {k: v for k, v in state.items() if k.startswith("classifier.")}
+        expected = {k: v.shape for k, v in model.state_dict().items() if k.startswith("classifier.")}
+        if {k: v.shape for k, v in head.items()} != expected:
+            raise ConfigError(f"pretrained_head=true but pretrained={path!r} has no {len(CLASS_NAMES)}-class head "
+                              f"({ {k: tuple(v.shape) for k, v in head.items()} }); set pretrained_head=false")
+    else:
+        state = {k: v for k, v in state.items() if not k.startswith("classifier.")}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if unexpected or any(not k.startswith("classifier.") for k in missing):
         raise ConfigError(f"pretrained={path!r} does not fit EfficientNet-B1 (missing {missing[:3]}, unexpected {unexpected[:3]})")
@@ -181,7 +192,7 @@ def train(cfg: dict[str, Any]) -> Path:
     metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render, encoding=str(cfg["encoding"]))
     model = build_model().to(device)
     if cfg["pretrained"]:
-        _load_pretrained(model, str(cfg["pretrained"]))
+        _load_pretrained(model, str(cfg["pretrained"]), bool(cfg["pretrained_head"]))
     # NHWC convolutions: 29 instead of 23 training images/s on the 2-core CPU (B1, 128 px, batch 16).
     model = model.to(memory_format=torch.channels_last)
     classifier = Classifier(module=model, metadata=metadata, weights_sha256="")

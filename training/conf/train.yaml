@@ -21,6 +21,7 @@ late_weight: 0.0           # balance=episode: tilt an episode's not-explored dra
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
+pretrained_head: false     # keep the pretrained file's 2-class head (continuing an earlier stage) instead of a fresh one
 device: auto               # auto: CUDA when present
 amp: auto                  # auto: bf16 autocast on CUDA, off on CPU | off | bf16
 max_minutes: null          # wall-clock budget of this process's training; the epoch in progress ends early
