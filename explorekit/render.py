@@ -2,7 +2,7 @@
 
 A map image is grey uint8: unknown 205, free 254, occupied 0 (what ROS ``map_saver`` writes).
 It is built as the published images were: crop the grid to the bounding box of its known cells
-plus a margin (10 m, clipped to the grid), pad with unknown to a centred square, and resize that
+plus a 10 m margin (unknown where it leaves the grid), pad with unknown to a centred square, and resize that
 square to ``size`` × ``size``. The returned ``ImageTransform`` records the crop, pad and scale, so
 a grid cell projects to the pixel that shows it and a pixel back to its cell.
 
@@ -55,8 +55,11 @@ def grid_to_grey(data: np.ndarray) -> np.ndarray:
 def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: float = DEFAULT_MARGIN_M) -> ImageTransform:
     """The crop → centred square pad → resize transform of ``known`` into a ``size`` × ``size`` image.
 
-    The crop is the bounding box of the known cells grown by ``margin_m`` on every side and clipped
-    to the grid. A grid with no known cell is rendered whole.
+    The crop is the bounding box of the known cells grown by ``margin_m`` on every side; the part of
+    it beyond the grid is unknown. So the image depends only on the known cells, never on how much
+    unknown border the map file happens to have: a floor plan cropped tight to its walls looks like any
+    other map (clipping the margin to the grid once gave the classifier a map touching the image edge).
+    A grid with no known cell is rendered whole.
     """
     _check_size(size)
     if not (margin_m >= 0 and math.isfinite(margin_m)):
@@ -67,8 +70,8 @@ def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: floa
         r0, r1, c0, c1 = 0, height, 0, width
     else:
         margin = int(round(margin_m / known.resolution_m))
-        r0, r1 = max(0, int(rows.min()) - margin), min(height, int(rows.max()) + 1 + margin)
-        c0, c1 = max(0, int(cols.min()) - margin), min(width, int(cols.max()) + 1 + margin)
+        r0, r1 = int(rows.min()) - margin, int(rows.max()) + 1 + margin
+        c0, c1 = int(cols.min()) - margin, int(cols.max()) + 1 + margin
     side = max(r1 - r0, c1 - c0)
     top = (side - (r1 - r0)) // 2
     left = (side - (c1 - c0)) // 2

@@ -68,13 +68,17 @@ def test_render_uses_the_published_palette_and_crops_to_known_cells_plus_margin(
     assert abs((cols_with_free.min() + cols_with_free.max()) / 2 - 250) < 3
 
 
-def test_margin_is_clipped_to_the_grid() -> None:
+def test_margin_reaches_beyond_the_grid_as_unknown() -> None:
     grid = kth_grid()
+    known = np.argwhere(grid.data != CellState.UNKNOWN)
+    (r0, c0), (r1, c1) = known.min(axis=0) - 100, known.max(axis=0) + 1 + 100
     transform = fit_transform(grid, 500, margin_m=10.0)
-    height, width = grid.shape
-    side = max(height, width)
-    assert transform.scale == pytest.approx(500 / side)
-    assert transform.col_offset == 0.0 and transform.row_offset == -((side - height) // 2)
+    side = max(r1 - r0, c1 - c0)
+    assert c0 < 0 and transform.scale == pytest.approx(500 / side)
+    assert (transform.row_offset, transform.col_offset) == (r0 - (side - (r1 - r0)) // 2, c0 - (side - (c1 - c0)) // 2)
+    image = render_grid(grid, 500, margin_m=10.0, interpolation="area").image
+    margin_px = int(100 * transform.scale)
+    assert np.all(image[:, : margin_px - 1] == UNKNOWN_GREY) and np.all(image[:, -(margin_px - 1) :] == UNKNOWN_GREY)
 
 
 def test_all_unknown_grid_renders_whole_and_unknown() -> None:
