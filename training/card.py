@@ -38,7 +38,7 @@ def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
     meta = load_checkpoint(checkpoint).metadata
     metrics = meta.metrics
     lines = [f"Checkpoint: input {meta.input_size}×{meta.input_size}, label rule `{meta.label_rule_version}`, "
-             f"{metrics['steps']} steps in {metrics['epochs']} epochs.", "",
+             f"{metrics['steps']} steps in {metrics['epochs']} epochs, input encoding `{meta.encoding}`.", "",
              "| split | n | accuracy | precision (explored) | recall (explored) | F1 (explored) | false-explored rate | ROC AUC |",
              "|---|---|---|---|---|---|---|---|"]
     if "val" in metrics:
@@ -52,6 +52,12 @@ def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
         (tn, fp), (fn, tp) = held["confusion"]
         lines += ["", f"Held-out confusion matrix (rows true, columns predicted): not-explored → {tn} / {fp}, "
                       f"explored → {fn} / {tp}. Figure: `training/figures/heldout_confusion.png`."]
+    point = metrics.get("operating_point")
+    if point:
+        lines += ["", f"Operating point (`training.operating_point`): the trained head's P(explored) ≥ {point['val_threshold']:.3f}, "
+                      f"the lowest threshold at which at most {point['max_val_false_explored']:.1%} of the val not-explored maps "
+                      f"read as explored, folded into the head's bias (logit shift {point['logit_margin']:.2f}); "
+                      "every metric here is at P(explored) ≥ 0.5 of the folded head."]
     lines += ["", "Training history (per epoch):", "", "| epoch | step | train loss | train acc | val loss | val acc |", "|---|---|---|---|---|---|"]
     for h in metrics["history"]:
         lines.append(f"| {h['epoch']} | {h['step']} | {h['train_loss']:.3f} | {h['train_accuracy']:.3f} | {h['val_loss']:.3f} | {h['val_accuracy']:.3f} |")
