@@ -67,8 +67,9 @@ def make_checkpoint(
     """Save a freshly initialised B1 (BatchNorm statistics calibrated) checkpoint.
 
     ``head_bias`` = (not-explored, explored) logit biases, to force the verdict. An untrained head
-    gives logits of ±50; ``head_weight_scale`` < 1 shrinks them so that a bias decides, leaving the
-    CAM's shape unchanged (CAMs are normalised per image).
+    gave a logit difference of about 1700 on a 15 m view of kth_50052750 (pooled features up to 250);
+    ``head_weight_scale`` < 1 shrinks them so that a bias decides, leaving the CAM's shape unchanged
+    (CAMs are normalised per image).
     """
     import torch
 

@@ -21,7 +21,7 @@ SIZE = 128
 def checkpoints(tmp_path_factory) -> dict[str, str]:
     folder = tmp_path_factory.mktemp("cnn")
     return {
-        name: str(make_checkpoint(folder / f"{name}.pt", input_size=SIZE, head_bias=bias, head_weight_scale=0.01))
+        name: str(make_checkpoint(folder / f"{name}.pt", input_size=SIZE, head_bias=bias, head_weight_scale=0.001))
         for name, bias in {"explored": (-6.0, 6.0), "not_explored": (6.0, -6.0)}.items()
     }
 
