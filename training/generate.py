@@ -1,7 +1,8 @@
 """Dataset generation: exploration episodes on the training buildings → labelled map snapshots.
 
 ``python -m training.generate [overrides]`` (config ``training/conf/generate.yaml``). Each episode runs
-one strategy from one random start on one building with randomised LiDAR noise, renders the known
+one strategy from one random start on one building with randomised LiDAR noise (or the simulator's
+own LiDAR, for ``clean_runs``), renders the known
 map every ``interval_s`` of simulated time, and labels every snapshot against the episode's final map
 (``training.labels``). Images go to ``<dataset>/<split>/<EXPLORED|NOT_EXPLORED>/`` and one row per image
 to ``<dataset>/manifest.csv``. Episodes run in parallel (joblib, ``n_jobs``) behind a tqdm bar; each
@@ -84,7 +85,13 @@ class SnapshotRecorder:
 
 
 def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
-    """Every episode of the configured data set, in a fixed order (strategy, seed and noise from the run index)."""
+    """Every episode of the configured data set, in a fixed order (strategy, seed and noise from the run index).
+
+    A section's ``<kind>_runs`` episodes per building draw their LiDAR noise from ``realism``; its
+    ``<kind>_clean_runs`` further episodes run the simulator's own LiDAR (``conf/simulator``), the
+    sensor of ``explorekit run``, whose cleaner maps the classifier has to judge in experiments.
+    Clean runs come after the noisy ones, so adding them leaves every existing episode as it was.
+    """
     splits = cfg["splits"]
     check_splits({name: list(section.get("kth", [])) for name, section in splits.items()})
     realism = cfg["realism"]
@@ -98,9 +105,9 @@ def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
         section = splits[split]
         for building in buildings_of(split, section, offset * 1_000_000, float(cfg["rotated_fraction"]), cfg.get("kth_tiles")):
             runs = int(section[f"{building.kind}_runs"])
-            for run in range(runs):
+            for run in range(runs + int(section.get(f"{building.kind}_clean_runs", 0))):
                 rng = np.random.default_rng([zlib.crc32(building.building_id.encode()), run])
-                lidar = {
+                lidar = {} if run >= runs else {
                     "noise_sigma_m": round(float(rng.uniform(*realism["noise_sigma_m"])), 4),
                     "dropout": round(float(rng.uniform(*realism["dropout"])), 3),
                     "beams": int(rng.choice(realism["beams"])),

@@ -39,6 +39,9 @@ splits:
     kth: [kth_50010535_PLAN1, kth_50010535_PLAN2, kth_50015847, kth_50015848]
     kth_runs: 1
     kth_tile_runs: 2
+    procedural_clean_runs: 1   # further runs with the simulator's own LiDAR, the sensor of `explorekit run`
+    kth_clean_runs: 2
+    kth_tile_clean_runs: 2
     procedural_sets:       # long, narrow and large floors: the held-out KTH buildings are up to 1:3
       - {name: long, count: 50, seed_start: 0, options: {min_side_m: 14.0, max_side_m: 80.0, window_probability: 0.05}}
   val:
@@ -48,6 +51,8 @@ splits:
     kth: [kth_50037764_PLAN1]
     kth_runs: 2
     kth_tile_runs: 1
+    kth_clean_runs: 1
+    kth_tile_clean_runs: 1
     procedural_sets:
       - {name: long, count: 8, seed_start: 0, options: {min_side_m: 14.0, max_side_m: 80.0, window_probability: 0.05}}
   test:
@@ -57,3 +62,4 @@ splits:
     kth: [kth_50052751, kth_50052752, kth_50052754, kth_50052748, kth_50052750]
     kth_runs: 3
     kth_tile_runs: 0
+    kth_clean_runs: 1

@@ -21,6 +21,9 @@ splits:
     kth: [kth_50052751]
     kth_runs: 1
     kth_tile_runs: 0
+    procedural_clean_runs: 0
+    kth_clean_runs: 0
+    kth_tile_clean_runs: 0
     procedural_sets: []
   val:
     procedural: 1
@@ -29,6 +32,9 @@ splits:
     kth: []
     kth_runs: 1
     kth_tile_runs: 0
+    procedural_clean_runs: 0
+    kth_clean_runs: 0
+    kth_tile_clean_runs: 0
     procedural_sets: []
   test:
     procedural: 0
@@ -37,4 +43,7 @@ splits:
     kth: []
     kth_runs: 1
     kth_tile_runs: 0
+    procedural_clean_runs: 0
+    kth_clean_runs: 0
+    kth_tile_clean_runs: 0
     procedural_sets: []

@@ -1,0 +1,32 @@
+"""The episode plan of dataset generation: noisy runs from ``realism``, then clean runs on the simulator's LiDAR."""
+
+from training.conf_io import load_config
+from training.generate import plan_episodes
+
+
+def _plan(**clean: int):
+    cfg = load_config("generate", [])
+    for key, value in clean.items():
+        cfg["splits"]["train"][key] = value
+    return [e for e in plan_episodes(cfg) if e.building.split == "train"]
+
+
+def test_clean_runs_follow_the_noisy_ones_and_leave_them_unchanged():
+    noisy_only = _plan(procedural_clean_runs=0, kth_clean_runs=0, kth_tile_clean_runs=0)
+    with_clean = _plan(procedural_clean_runs=0, kth_clean_runs=2, kth_tile_clean_runs=0)
+    assert all(e.lidar for e in noisy_only)
+    assert [e for e in with_clean if e.lidar] == noisy_only
+    clean = [e for e in with_clean if not e.lidar]
+    kth = load_config("generate", [])["splits"]["train"]["kth"]
+    assert sorted((e.building.building_id, e.run) for e in clean) == sorted((b, r) for b in kth for r in (1, 2))
+    assert len({e.episode_id for e in with_clean}) == len(with_clean)
+
+
+def test_noisy_runs_draw_their_lidar_within_the_realism_ranges():
+    cfg = load_config("generate", [])
+    realism = cfg["realism"]
+    for e in _plan():
+        if e.lidar:
+            assert realism["noise_sigma_m"][0] <= e.lidar["noise_sigma_m"] <= realism["noise_sigma_m"][1]
+            assert realism["dropout"][0] <= e.lidar["dropout"] <= realism["dropout"][1]
+            assert e.lidar["beams"] in realism["beams"]
