@@ -144,7 +144,11 @@ class SaliencyProvider(Protocol):
 
 @runtime_checkable
 class TerminationCriterion(Protocol):
-    """Says whether exploration may end. Built as ``cls(config)``; ``config.mode`` is stop or record."""
+    """Says whether exploration may end. Built as ``cls(config)``; ``config.mode`` is stop or record.
+
+    A criterion that scores maps may expose ``last_probability`` (float or None), its score of the
+    last map checked; the runner records it per decision (``DecisionRecord.termination_scores``).
+    """
 
     name: ClassVar[str]
     Config: ClassVar[type]

@@ -26,7 +26,11 @@ SCHEMA_VERSION = 1
 
 @dataclass(frozen=True)
 class DecisionRecord:
-    """One decision: when it was taken, what was chosen and the terms of its utility."""
+    """One decision: when it was taken, what was chosen and the terms of its utility.
+
+    ``termination_scores`` holds, per criterion that scores maps (``last_probability``, like ``cnn``'s
+    P(explored)), its score of the map this decision was taken on: the trace behind T̄.
+    """
 
     decision: int
     time_s: float
@@ -39,6 +43,7 @@ class DecisionRecord:
     utility: float | None
     terms: dict[str, float] = field(default_factory=dict)
     reached: bool | None = None
+    termination_scores: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)

@@ -237,6 +237,8 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
                 if fired and mode == "stop" and status == "running":
                     status, reason = name, f"{name} triggered at {obs.time_s:.1f} s"
             timings["termination"] += time.perf_counter() - t
+            scores = {name: float(score) for name, criterion, _ in criteria
+                      if (score := getattr(criterion, "last_probability", None)) is not None}
             if status != "running":
                 break
             ctx = DecisionContext(known, gt.grid, obs.pose, robot_cell, frontiers, distances, saliency, sim.lidar,
@@ -271,7 +273,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             elif not reached and not step.info.get("goal_seen", False):
                 blacklist.fail(goal.cell)
             record = DecisionRecord(decision, obs.time_s, obs.distance_m, recorder.last_coverage, len(frontiers),
-                                    unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached)
+                                    unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached, scores)
             records.append(record)
             hook.explorekit_decision(record=record)
             decision += 1

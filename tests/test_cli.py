@@ -9,6 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
+from explorekit.results import read_decisions
+
 EXPLOREKIT = str(Path(sys.executable).with_name("explorekit"))
 
 
@@ -47,6 +49,12 @@ def test_the_default_experiment_records_t_bar_with_the_shipped_checkpoint(tmp_pa
     assert result["map_id"] == "kth_50052750" and result["config"]["strategy"]["name"] == "nf"
     assert "cnn" in result["triggers"] and result["config"]["termination"]["cnn"]["checkpoint"] is None
     assert result["status"] == "frontiers_exhausted" and result["final_coverage"] > 0.99
+    decisions = read_decisions(tmp_path / "o" / "decisions.jsonl")
+    scores = [d["termination_scores"]["cnn"] for d in decisions]
+    assert len(scores) == len(decisions) and all(0.0 <= p <= 1.0 for p in scores)
+    first = next((i for i, d in enumerate(decisions) if d["termination_scores"]["cnn"] >= 0.5), None)
+    if first:  # a decision's score is of the map it started from, when the previous decision ended
+        assert result["t_bar"] == pytest.approx(decisions[first - 1]["time_s"])
 
 
 @pytest.mark.parametrize(
