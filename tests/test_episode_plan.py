@@ -1,5 +1,8 @@
 """The episode plan of dataset generation: noisy runs from ``realism``, then clean runs on the simulator's LiDAR."""
 
+import pytest
+
+from explorekit.validation import ConfigError
 from training.conf_io import load_config
 from training.generate import plan_episodes
 
@@ -30,3 +33,9 @@ def test_noisy_runs_draw_their_lidar_within_the_realism_ranges():
             assert realism["noise_sigma_m"][0] <= e.lidar["noise_sigma_m"] <= realism["noise_sigma_m"][1]
             assert realism["dropout"][0] <= e.lidar["dropout"] <= realism["dropout"][1]
             assert e.lidar["beams"] in realism["beams"]
+
+
+@pytest.mark.parametrize("value", [-1, 1.5])
+def test_a_bad_clean_run_count_is_named(value):
+    with pytest.raises(ConfigError, match=r"splits\.train\.kth_clean_runs"):
+        _plan(kth_clean_runs=value)

@@ -1,9 +1,9 @@
 """Dataset generation: exploration episodes on the training buildings → labelled map snapshots.
 
 ``python -m training.generate [overrides]`` (config ``training/conf/generate.yaml``). Each episode runs
-one strategy from one random start on one building with randomised LiDAR noise (or the simulator's
-own LiDAR, for ``clean_runs``), renders the known
-map every ``interval_s`` of simulated time, and labels every snapshot against the episode's final map
+one strategy from one random start on one building with randomised LiDAR noise (or, in a section's
+``<kind>_clean_runs``, the simulator's own LiDAR), renders the known map every ``interval_s`` of
+simulated time, and labels every snapshot against the episode's final map
 (``training.labels``). Images go to ``<dataset>/<split>/<EXPLORED|NOT_EXPLORED>/`` and one row per image
 to ``<dataset>/manifest.csv``. Episodes run in parallel (joblib, ``n_jobs``) behind a tqdm bar; each
 finished episode leaves ``<dataset>/episodes/<id>.json``, so a rerun skips it and an interrupted
@@ -105,7 +105,10 @@ def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
         section = splits[split]
         for building in buildings_of(split, section, offset * 1_000_000, float(cfg["rotated_fraction"]), cfg.get("kth_tiles")):
             runs = int(section[f"{building.kind}_runs"])
-            for run in range(runs + int(section.get(f"{building.kind}_clean_runs", 0))):
+            clean_key = f"{building.kind}_clean_runs"
+            clean = section.get(clean_key, 0)
+            check_range(f"splits.{split}.{clean_key}", clean, low=0, integer=True)
+            for run in range(runs + int(clean)):
                 rng = np.random.default_rng([zlib.crc32(building.building_id.encode()), run])
                 lidar = {} if run >= runs else {
                     "noise_sigma_m": round(float(rng.uniform(*realism["noise_sigma_m"])), 4),
