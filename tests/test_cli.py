@@ -53,8 +53,9 @@ def test_the_default_experiment_records_t_bar_with_the_shipped_checkpoint(tmp_pa
     scores = [d["termination_scores"]["cnn"] for d in decisions]
     assert len(scores) == len(decisions) and all(0.0 <= p <= 1.0 for p in scores)
     first = next((i for i, d in enumerate(decisions) if d["termination_scores"]["cnn"] >= 0.5), None)
-    if first:  # a decision's score is of the map it started from, when the previous decision ended
-        assert result["t_bar"] == pytest.approx(decisions[first - 1]["time_s"])
+    assert result["t_bar"] is not None and first is not None and first > 0
+    # a decision's score is of the map it started from, when the previous decision ended
+    assert result["t_bar"] == pytest.approx(decisions[first - 1]["time_s"])
 
 
 @pytest.mark.parametrize(

@@ -35,7 +35,8 @@ def test_noisy_runs_draw_their_lidar_within_the_realism_ranges():
             assert e.lidar["beams"] in realism["beams"]
 
 
+@pytest.mark.parametrize("key", ["kth_runs", "kth_clean_runs"])
 @pytest.mark.parametrize("value", [-1, 1.5])
-def test_a_bad_clean_run_count_is_named(value):
-    with pytest.raises(ConfigError, match=r"splits\.train\.kth_clean_runs"):
-        _plan(kth_clean_runs=value)
+def test_a_bad_run_count_is_named(key, value):
+    with pytest.raises(ConfigError, match=rf"splits\.train\.{key}="):
+        _plan(**{key: value})

@@ -84,6 +84,13 @@ class SnapshotRecorder:
             self.next_time = event.time_s + self.interval_s
 
 
+def _run_count(section: dict[str, Any], split: str, key: str, required: bool) -> int:
+    """A section's episode count per building: a non-negative integer (absent and optional → 0)."""
+    value = section[key] if required else section.get(key, 0)
+    check_range(f"splits.{split}.{key}", value, low=0, integer=True)
+    return int(value)
+
+
 def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
     """Every episode of the configured data set, in a fixed order (strategy, seed and noise from the run index).
 
@@ -104,11 +111,9 @@ def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
             continue
         section = splits[split]
         for building in buildings_of(split, section, offset * 1_000_000, float(cfg["rotated_fraction"]), cfg.get("kth_tiles")):
-            runs = int(section[f"{building.kind}_runs"])
-            clean_key = f"{building.kind}_clean_runs"
-            clean = section.get(clean_key, 0)
-            check_range(f"splits.{split}.{clean_key}", clean, low=0, integer=True)
-            for run in range(runs + int(clean)):
+            runs = _run_count(section, split, f"{building.kind}_runs", required=True)
+            clean = _run_count(section, split, f"{building.kind}_clean_runs", required=False)
+            for run in range(runs + clean):
                 rng = np.random.default_rng([zlib.crc32(building.building_id.encode()), run])
                 lidar = {} if run >= runs else {
                     "noise_sigma_m": round(float(rng.uniform(*realism["noise_sigma_m"])), 4),
