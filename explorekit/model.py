@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
 import os
 import pickle
 import re
@@ -27,7 +28,7 @@ import time
 import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -36,6 +37,10 @@ import torchvision
 from explorekit.input_encoding import ENCODINGS, encode
 from explorekit.render import DEFAULT_MARGIN_M, DEFAULT_SIZE
 
+if TYPE_CHECKING:
+    from explorekit.grid import OccupancyGrid
+    from explorekit.render import RenderedMap
+
 ARCHITECTURE = "torchvision.efficientnet_b1"
 CLASS_NAMES: tuple[str, str] = ("not-explored", "explored")
 NOT_EXPLORED, EXPLORED = 0, 1
@@ -43,6 +48,9 @@ IMAGENET_MEAN: tuple[float, float, float] = (0.485, 0.456, 0.406)
 IMAGENET_STD: tuple[float, float, float] = (0.229, 0.224, 0.225)
 CHECKPOINT_FORMAT = "explorekit-termination-checkpoint"
 CHECKPOINT_FORMAT_VERSION = 1
+OUTPUT_STRIDES: tuple[int, ...] = (32, 16)
+# features[6] is B1's last downsampling stage (stride 16 → 32); its first block's depthwise conv strides.
+_LAST_DOWNSAMPLING = 6
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "data" / "termination_b1.pt"
 TRAIN_HINT = "train one with `python -m training.train` (see training/MODEL_CARD.md) or pass checkpoint=<path>"
 THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
@@ -59,8 +67,10 @@ class CheckpointMetadata:
     """What a checkpoint says about its model; everything inference needs to reproduce training.
 
     ``normalisation`` holds the per-channel ``mean`` and ``std`` applied after scaling to [0, 1];
-    ``render`` holds the ``margin_m`` and ``interpolation`` used to draw the training images;
-    ``encoding`` how the grey image becomes three channels (checkpoints from before it are ``grey``).
+    ``render`` holds the ``margin_m`` (or ``margin_fraction``) and ``interpolation`` used to draw the
+    training images; ``encoding`` how the grey image becomes three channels (checkpoints from before it
+    are ``grey``); ``output_stride`` the network's total stride, 32 for the plain B1 or 16 when its
+    last downsampling is removed (``build_model``), which doubles the CAM grid at the same input.
     """
 
     architecture: str = ARCHITECTURE
@@ -74,8 +84,11 @@ class CheckpointMetadata:
     )
     render: dict[str, Any] = field(default_factory=lambda: {"margin_m": DEFAULT_MARGIN_M, "interpolation": "nearest"})
     encoding: str = "grey"
+    output_stride: int = 32
 
     def __post_init__(self) -> None:
+        if self.output_stride not in OUTPUT_STRIDES:
+            raise CheckpointError(f"checkpoint output_stride={self.output_stride!r} is not one of {OUTPUT_STRIDES}")
         if self.encoding not in ENCODINGS:
             raise CheckpointError(f"checkpoint encoding={self.encoding!r} is not one of {ENCODINGS}")
         if not isinstance(self.input_size, int) or not 32 <= self.input_size <= 4096:
@@ -117,11 +130,30 @@ class Classifier:
         std = torch.tensor(self.metadata.normalisation["std"], dtype=torch.float32, device=channels.device).view(1, 3, 1, 1)
         return (channels - mean) / std
 
+    @property
+    def cam_grid(self) -> int:
+        """Cells per side of the last feature map, the resolution of its CAM before upsampling."""
+        return math.ceil(self.input_size / self.metadata.output_stride)
+
+    def render(self, known: "OccupancyGrid") -> "RenderedMap":
+        """The model input of a known grid, drawn as this checkpoint's training images were."""
+        from explorekit.render import render_grid, render_options
+
+        return render_grid(known, self.input_size, **render_options(self.metadata.render))
+
+    def frame(self, grey: np.ndarray) -> "RenderedMap":
+        """The model input of an external grey map image (``render.frame_map_image``), with its pixel transform."""
+        from explorekit.render import DEFAULT_MARGIN_FRACTION, frame_map_image
+
+        options = self.metadata.render
+        return frame_map_image(grey, self.input_size, float(options.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
+                               options.get("interpolation", "levels"))
+
     def load_image(self, path: str | Path) -> np.ndarray:
         """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""
-        from explorekit.render import load_map_image
+        from explorekit.render import read_map_image
 
-        return load_map_image(path, self.input_size, keep_walls=self.metadata.render.get("interpolation") == "walls")
+        return self.frame(read_map_image(path)).image
 
     def p_explored(self, image: np.ndarray) -> float:
         """P(explored) for one map image, forward only."""
@@ -130,9 +162,20 @@ class Classifier:
         return float(torch.softmax(logits, dim=1)[0, EXPLORED])
 
 
-def build_model(num_classes: int = len(CLASS_NAMES)) -> torch.nn.Module:
-    """A freshly initialised EfficientNet-B1 (never downloads weights) with a ``num_classes`` head."""
-    return torchvision.models.efficientnet_b1(weights=None, num_classes=num_classes)
+def build_model(num_classes: int = len(CLASS_NAMES), output_stride: int = 32) -> torch.nn.Module:
+    """A freshly initialised EfficientNet-B1 (never downloads weights) with a ``num_classes`` head.
+
+    ``output_stride=16`` sets the stride of the last downsampling stage to 1: the weights keep their
+    shapes (a stride-32 state dict loads into it), and the last feature map, whose CAM is the
+    saliency, has 16 × 16 cells at 256 px instead of 8 × 8.
+    """
+    if output_stride not in OUTPUT_STRIDES:
+        raise ValueError(f"output_stride={output_stride!r} is not one of {OUTPUT_STRIDES}")
+    model = torchvision.models.efficientnet_b1(weights=None, num_classes=num_classes)
+    if output_stride == 16:
+        depthwise = model.features[_LAST_DOWNSAMPLING][0].block[1][0]
+        depthwise.stride = (1, 1)
+    return model
 
 
 def calibrate_batch_norm(model: torch.nn.Module, batch: torch.Tensor) -> torch.nn.Module:
@@ -231,7 +274,7 @@ def load_checkpoint(path: str | Path | None = None) -> Classifier:
             f"checkpoint {path} is corrupt: its weights hash to {digest[:16]}…, "
             f"the file records {str(payload.get('weights_sha256'))[:16]}…"
         )
-    model = build_model(len(metadata.class_names))
+    model = build_model(len(metadata.class_names), metadata.output_stride)
     try:
         model.load_state_dict(state_dict, strict=True)
     except RuntimeError as error:

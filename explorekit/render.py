@@ -2,12 +2,18 @@
 
 A map image is grey uint8: unknown 205, free 254, occupied 0 (what ROS ``map_saver`` writes).
 It is built as the published images were: crop the grid to the bounding box of its known cells
-plus a 10 m margin (unknown where it leaves the grid), pad with unknown to a centred square, and resize that
-square to ``size`` × ``size``. The returned ``ImageTransform`` records the crop, pad and scale, so
-a grid cell projects to the pixel that shows it and a pixel back to its cell.
+plus a margin (unknown where it leaves the grid), pad with unknown to a centred square, and resize that
+square to ``size`` × ``size``. The margin is either fixed in metres (``margin_m``, checkpoints up to
+stage 8) or a fraction of the known box's longer side (``margin_fraction``), which an image made by
+another tool can be given too, since its metres per pixel are unknown. The returned
+``ImageTransform`` records the crop, pad and scale, so a grid cell projects to the pixel that shows
+it and a pixel back to its cell.
 
-Images made by other tools enter through ``load_map_image``, which checks their mode and brings
-them to the model input by the same pad-and-resize.
+Images made by other tools enter through ``load_map_image`` → ``frame_map_image``: the published
+images (the whole map resized into 500 × 500 inside a wide unknown margin, anti-aliased walls with
+every grey level) are snapped to the three states (``snap_levels``), cropped to their known pixels
+plus the same fractional margin, and resized like a grid, so the classifier sees them framed as it
+sees our own maps.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from __future__ import annotations
 import hashlib
 import math
 from pathlib import Path
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -28,9 +34,20 @@ FREE_GREY = 254
 OCCUPIED_GREY = 0
 DEFAULT_SIZE = 500
 DEFAULT_MARGIN_M = 10.0
+DEFAULT_MARGIN_FRACTION = 0.1
+
+# Grey levels of an external image → states (``snap_levels``). Anti-aliasing mixes a wall into the
+# free pixels around it: a pixel at least ~30 % wall on free (< 180) stays a wall; a free/unknown
+# mixture counts as free from about half free (≥ 230).
+EXTERNAL_FREE_MIN = 230
+EXTERNAL_OCCUPIED_BELOW = 180
+# A known pixel of an external image counts for the crop only with this many known pixels in its 3 × 3
+# neighbourhood (itself included): lone pixels of noise do not stretch the frame.
+KNOWN_NEIGHBOURS_MIN = 3
 
 WALL_LEVEL = 200  # darker than any mixture of free and unknown (≥ 205): such a pixel holds a wall
-Interpolation = Literal["nearest", "area", "walls"]
+Interpolation = Literal["nearest", "area", "walls", "levels"]
+INTERPOLATIONS: tuple[str, ...] = ("nearest", "area", "walls", "levels")
 
 
 class MapImageError(ValueError):
@@ -52,11 +69,13 @@ def grid_to_grey(data: np.ndarray) -> np.ndarray:
     return grey
 
 
-def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: float = DEFAULT_MARGIN_M) -> ImageTransform:
+def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: float = DEFAULT_MARGIN_M,
+                  margin_fraction: float | None = None) -> ImageTransform:
     """The crop → centred square pad → resize transform of ``known`` into a ``size`` × ``size`` image.
 
-    The crop is the bounding box of the known cells grown by ``margin_m`` on every side; the part of
-    it beyond the grid is unknown. So the image depends only on the known cells, never on how much
+    The crop is the bounding box of the known cells grown on every side by ``margin_m`` metres or,
+    when ``margin_fraction`` is given, by that fraction of the box's longer side; the part of it
+    beyond the grid is unknown. So the image depends only on the known cells, never on how much
     unknown border the map file happens to have: a floor plan cropped tight to its walls looks like any
     other map (clipping the margin to the grid once gave the classifier a map touching the image edge).
     A grid with no known cell is rendered whole.
@@ -64,18 +83,33 @@ def fit_transform(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_m: floa
     _check_size(size)
     if not (margin_m >= 0 and math.isfinite(margin_m)):
         raise ValueError(f"render margin_m={margin_m} must be finite and >= 0")
-    rows, cols = np.nonzero(known.data != UNKNOWN)
-    height, width = known.shape
-    if rows.size == 0:
-        r0, r1, c0, c1 = 0, height, 0, width
-    else:
-        margin = int(round(margin_m / known.resolution_m))
-        r0, r1 = int(rows.min()) - margin, int(rows.max()) + 1 + margin
-        c0, c1 = int(cols.min()) - margin, int(cols.max()) + 1 + margin
+    box = _box(known.data != UNKNOWN)
+    if box is None:
+        return square_frame((0, known.shape[0], 0, known.shape[1]), 0, size)
+    margin = _fraction_margin(box, margin_fraction) if margin_fraction is not None else int(round(margin_m / known.resolution_m))
+    return square_frame(box, margin, size)
+
+
+def square_frame(box: tuple[int, int, int, int], margin: int, size: int) -> ImageTransform:
+    """The transform of the box (r0, r1, c0, c1) grown by ``margin`` cells, padded to a centred square, into ``size``²."""
+    r0, r1, c0, c1 = box[0] - margin, box[1] + margin, box[2] - margin, box[3] + margin
     side = max(r1 - r0, c1 - c0)
     top = (side - (r1 - r0)) // 2
     left = (side - (c1 - c0)) // 2
     return ImageTransform(float(r0 - top), float(c0 - left), size / side, (size, size))
+
+
+def _box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return None
+    return int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
+
+
+def _fraction_margin(box: tuple[int, int, int, int], margin_fraction: float) -> int:
+    if not (0 <= margin_fraction <= 10 and math.isfinite(margin_fraction)):
+        raise ValueError(f"render margin_fraction={margin_fraction} must be in [0, 10]")
+    return int(round(margin_fraction * max(box[1] - box[0], box[3] - box[2])))
 
 
 def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolation: Interpolation = "nearest") -> np.ndarray:
@@ -85,14 +119,19 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     image only holds the three grey levels. ``area`` averages the cells under each pixel when the
     image is smaller than the crop (``cv2.INTER_AREA``), which keeps thin walls visible at 500 px;
     ``walls`` averages too, then draws every pixel that holds a wall black (``shrink``), so walls stay
-    walls at the small inputs of CPU-trained models. When the image is larger than the crop both are
-    the same as ``nearest``.
+    walls at the small inputs of CPU-trained models; ``levels`` is ``walls`` snapped back to the three
+    grey levels (``snap_levels``), the model input an external image is brought to as well. When the
+    image is larger than the crop all are the same as ``nearest``.
     """
-    if interpolation not in ("nearest", "area", "walls"):
-        raise ValueError(f"render interpolation={interpolation!r} is not one of 'nearest', 'area', 'walls'")
-    grey = grid_to_grey(known.data)
-    if interpolation in ("area", "walls") and transform.scale < 1.0:
-        return _render_area(grey, transform, keep_walls=interpolation == "walls")
+    _check_interpolation(interpolation)
+    return _draw(grid_to_grey(known.data), transform, interpolation)
+
+
+def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str) -> np.ndarray:
+    """The grey source image (cells or pixels) drawn into the frame of ``transform``."""
+    if interpolation != "nearest" and transform.scale < 1.0:
+        out = _render_area(grey, transform, keep_walls=interpolation in ("walls", "levels"))
+        return snap_levels(out) if interpolation == "levels" else out
     n_rows, n_cols = transform.size
     rows = np.floor((np.arange(n_rows) + 0.5) / transform.scale + transform.row_offset).astype(np.int64)
     cols = np.floor((np.arange(n_cols) + 0.5) / transform.scale + transform.col_offset).astype(np.int64)
@@ -133,13 +172,16 @@ def render_grid(
     size: int = DEFAULT_SIZE,
     margin_m: float = DEFAULT_MARGIN_M,
     interpolation: Interpolation = "nearest",
+    margin_fraction: float | None = None,
 ) -> RenderedMap:
     """The classifier image of ``known`` (``size`` × ``size`` uint8) and its grid → image transform.
 
     ``walls`` below 500 px draws the published 500 px image first (``area``) and shrinks it, which
     is how the training images of such a model are made from the stored 500 px snapshots.
+    ``margin_fraction`` (when given) replaces ``margin_m``: see ``fit_transform``.
     """
-    transform = fit_transform(known, size, margin_m)
+    _check_interpolation(interpolation)
+    transform = fit_transform(known, size, margin_m, margin_fraction)
     if interpolation == "walls" and size < DEFAULT_SIZE:
         published = render_in_frame(known, fit_transform(known, DEFAULT_SIZE, margin_m), "area")
         return RenderedMap(shrink(published, (size, size), keep_walls=True), transform)
@@ -154,17 +196,58 @@ def grid_digest(known: OccupancyGrid) -> str:
     return digest.hexdigest()
 
 
-def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, max_channel_spread: int = 2, keep_walls: bool = False) -> np.ndarray:
-    """Read a map image made by another tool and bring it to the ``size`` × ``size`` model input.
+def render_options(options: dict[str, Any]) -> dict[str, Any]:
+    """A checkpoint's ``render`` metadata as keyword arguments of ``render_grid`` (``margin_fraction`` wins over ``margin_m``)."""
+    fraction = options.get("margin_fraction")
+    return {"margin_m": float(options.get("margin_m", DEFAULT_MARGIN_M)),
+            "margin_fraction": None if fraction is None else float(fraction),
+            "interpolation": str(options.get("interpolation", "nearest"))}
 
-    Accepts 8-bit grey, grey+alpha, RGB or RGBA files (PNG, PGM, …) of any size, in the map_saver
-    convention (unknown 205, free 254, occupied 0). Colour images must be grey (channels within
-    ``max_channel_spread`` levels of each other) and alpha fully opaque. A non-square image is
-    padded with unknown to a centred square, then resized as ``render_grid`` does (nearest when
-    enlarging, ``shrink`` when shrinking, keeping walls black with ``keep_walls``). Raises
-    ``MapImageError`` naming the file otherwise.
+
+def snap_levels(grey: np.ndarray) -> np.ndarray:
+    """Any grey image → the three map levels: ≥ ``EXTERNAL_FREE_MIN`` free, < ``EXTERNAL_OCCUPIED_BELOW`` occupied, else unknown."""
+    out = np.full(grey.shape, UNKNOWN_GREY, dtype=np.uint8)
+    out[grey >= EXTERNAL_FREE_MIN] = FREE_GREY
+    out[grey < EXTERNAL_OCCUPIED_BELOW] = OCCUPIED_GREY
+    return out
+
+
+def known_box(levels: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The bounding box (r0, r1, c0, c1) of the known pixels of a snapped image, lone pixels left out; None if there are none."""
+    known = (levels != UNKNOWN_GREY).astype(np.uint8)
+    neighbours = cv2.boxFilter(known, cv2.CV_16U, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    return _box((known > 0) & (neighbours >= KNOWN_NEIGHBOURS_MIN))
+
+
+def frame_map_image(grey: np.ndarray, size: int = DEFAULT_SIZE, margin_fraction: float = DEFAULT_MARGIN_FRACTION,
+                    interpolation: Interpolation = "levels") -> RenderedMap:
+    """An external grey map image framed like our renders: the model input and its source-pixel → input transform.
+
+    Snaps the grey levels (``snap_levels``), crops to the known pixels (``known_box``) grown by
+    ``margin_fraction`` of the box's longer side, pads with unknown to a centred square and resizes
+    it to ``size`` as ``render_in_frame`` does with ``interpolation``. An image with no known pixel is
+    framed whole. The transform's "cells" are the source image's pixels, so a heat map at the model
+    input maps back onto the image it came from.
     """
     _check_size(size)
+    _check_interpolation(interpolation)
+    levels = snap_levels(np.asarray(grey))
+    box = known_box(levels)
+    if box is None:
+        transform = square_frame((0, levels.shape[0], 0, levels.shape[1]), 0, size)
+    else:
+        transform = square_frame(box, _fraction_margin(box, margin_fraction), size)
+    return RenderedMap(_draw(levels, transform, interpolation), transform)
+
+
+def read_map_image(path: str | Path, max_channel_spread: int = 2) -> np.ndarray:
+    """The grey pixels of a map image file made by another tool, checked.
+
+    Accepts 8-bit grey, grey+alpha, RGB or RGBA files (PNG, PGM, …) of any size, in the map_saver
+    convention (unknown 205, free 254, occupied 0, anti-aliased levels in between). Colour images must
+    be grey (channels within ``max_channel_spread`` levels of each other) and alpha fully opaque.
+    Raises ``MapImageError`` naming the file otherwise.
+    """
     path = Path(path)
     if not path.is_file():
         raise MapImageError(f"map image {path} does not exist or is not a file")
@@ -173,17 +256,13 @@ def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, max_channel_sprea
         raise MapImageError(f"map image {path} cannot be read as an image (corrupt or unsupported format)")
     if raw.dtype != np.uint8:
         raise MapImageError(f"map image {path} has {raw.dtype} pixels; an 8-bit (uint8) grey or RGB image is required")
-    grey = _to_grey(raw, path, max_channel_spread)
-    height, width = grey.shape
-    side = max(height, width)
-    top, left = (side - height) // 2, (side - width) // 2
-    square = np.full((side, side), UNKNOWN_GREY, dtype=np.uint8)
-    square[top : top + height, left : left + width] = grey
-    if side == size:
-        return square
-    if side > size:
-        return shrink(square, (size, size), keep_walls)
-    return cv2.resize(square, (size, size), interpolation=cv2.INTER_NEAREST_EXACT)
+    return _to_grey(raw, path, max_channel_spread)
+
+
+def load_map_image(path: str | Path, size: int = DEFAULT_SIZE, margin_fraction: float = DEFAULT_MARGIN_FRACTION,
+                   interpolation: Interpolation = "levels") -> np.ndarray:
+    """Read a map image made by another tool (``read_map_image``) and frame it as the model input (``frame_map_image``)."""
+    return frame_map_image(read_map_image(path), size, margin_fraction, interpolation).image
 
 
 def _to_grey(raw: np.ndarray, path: Path, max_channel_spread: int) -> np.ndarray:
@@ -208,6 +287,11 @@ def _to_grey(raw: np.ndarray, path: Path, max_channel_spread: int) -> np.ndarray
             f"with channels more than {max_channel_spread} levels apart); a grey map is required"
         )
     return np.round(colour.mean(axis=2)).astype(np.uint8)
+
+
+def _check_interpolation(interpolation: str) -> None:
+    if interpolation not in INTERPOLATIONS:
+        raise ValueError(f"render interpolation={interpolation!r} is not one of {', '.join(map(repr, INTERPOLATIONS))}")
 
 
 def _check_size(size: int) -> None:

@@ -14,10 +14,13 @@ from explorekit.render import (
     UNKNOWN_GREY,
     MapImageError,
     fit_transform,
+    frame_map_image,
     grid_to_grey,
     load_map_image,
+    read_map_image,
     render_grid,
     shrink,
+    snap_levels,
 )
 
 
@@ -114,8 +117,6 @@ def test_walls_render_equals_shrinking_the_published_500_px_image(tmp_path) -> N
     published, _ = render_grid(grid, size=500, interpolation="area")
     walls, _ = render_grid(grid, size=128, interpolation="walls")
     assert np.array_equal(walls, shrink(published, (128, 128), keep_walls=True))
-    cv2.imwrite(str(tmp_path / "m.png"), published)
-    assert np.array_equal(load_map_image(tmp_path / "m.png", 128, keep_walls=True), walls)
 
 
 @pytest.mark.parametrize(
@@ -127,16 +128,47 @@ def test_bad_render_options_are_named(kwargs: dict, message: str) -> None:
         render_grid(kth_grid(), **kwargs)
 
 
-def test_grey_png_of_any_size_is_padded_and_resized(tmp_path) -> None:
-    grey = grid_to_grey(kth_grid().data)
+def test_a_map_image_is_cropped_to_its_known_pixels_plus_the_fractional_margin(tmp_path) -> None:
+    grey = np.full((300, 400), UNKNOWN_GREY, dtype=np.uint8)
+    grey[100:160, 50:250] = FREE_GREY  # a 60 × 200 known block
+    grey[100, 50:250] = OCCUPIED_GREY
+    grey[5, 5] = FREE_GREY  # a lone speck of noise does not stretch the frame
     path = tmp_path / "map.png"
     cv2.imwrite(str(path), grey)
-    image = load_map_image(path, size=500)
-    assert image.shape == (500, 500) and image.dtype == np.uint8
-    same_side = load_map_image(path, size=max(grey.shape))
-    top = (max(grey.shape) - grey.shape[0]) // 2
-    np.testing.assert_array_equal(same_side[top : top + grey.shape[0]], grey)
-    assert np.all(same_side[:top] == UNKNOWN_GREY)
+    image, transform = frame_map_image(read_map_image(path), size=240, margin_fraction=0.1, interpolation="nearest")
+    # Box rows 100..159, cols 50..249 plus 20 px (0.1 × 200) each side: 100 × 240, padded to 240².
+    assert transform.scale == pytest.approx(1.0)
+    assert (transform.row_offset, transform.col_offset) == (80.0 - 70.0, 30.0)
+    np.testing.assert_array_equal(image[90:150, 20:220], grey[100:160, 50:250])
+    assert np.all(image[:90] == UNKNOWN_GREY) and np.all(image[150:] == UNKNOWN_GREY)
+    np.testing.assert_array_equal(load_map_image(path, 240, 0.1, "nearest"), image)
+
+
+def test_anti_aliased_grey_levels_snap_to_the_three_states() -> None:
+    grey = np.array([[0, 100, 179, 180, 205, 229, 230, 254]], dtype=np.uint8)
+    np.testing.assert_array_equal(snap_levels(grey)[0], [0, 0, 0, 205, 205, 205, 254, 254])
+
+
+def _published_format(grid: OccupancyGrid, size: int = 500, margin: float = 0.25) -> np.ndarray:
+    """The whole grid resized (area) into ``size``² inside an unknown margin, as the published images were made."""
+    grey = grid_to_grey(grid.data)
+    side = int(round(max(grey.shape) * (1 + 2 * margin)))
+    canvas = np.full((side, side), UNKNOWN_GREY, dtype=np.uint8)
+    top, left = (side - grey.shape[0]) // 2, (side - grey.shape[1]) // 2
+    canvas[top : top + grey.shape[0], left : left + grey.shape[1]] = grey
+    return cv2.resize(canvas, (size, size), interpolation=cv2.INTER_AREA)
+
+
+@pytest.mark.parametrize("radius_m", [None, 12.0])
+def test_a_published_format_image_and_our_render_give_the_same_model_input(tmp_path, radius_m) -> None:
+    grid = kth_grid() if radius_m is None else partially_known(kth_grid(), radius_m=radius_m)
+    ours = render_grid(grid, 256, interpolation="levels", margin_fraction=0.1).image
+    path = tmp_path / "published.png"
+    cv2.imwrite(str(path), _published_format(grid))
+    theirs = load_map_image(path, 256, margin_fraction=0.1, interpolation="levels")
+    assert len(np.unique(_published_format(grid))) > 3  # anti-aliased, not three levels
+    assert set(np.unique(theirs)) <= {UNKNOWN_GREY, FREE_GREY, OCCUPIED_GREY}
+    assert np.mean(ours == theirs) >= 0.95
 
 
 def test_rgb_and_rgba_png_give_the_grey_image(tmp_path) -> None:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from explorekit.model import CLASS_NAMES
-from explorekit.render import UNKNOWN_GREY, MapImageError, load_map_image, shrink
+from explorekit.render import UNKNOWN_GREY, MapImageError, load_map_image, shrink, snap_levels
 
 
 class DatasetError(ValueError):
@@ -57,8 +57,8 @@ def generation_config(dataset: Path) -> dict[str, Any]:
 
 
 def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,
-               keep_walls: bool = False, workers: int = 1) -> SplitData:
-    """The images of ``split`` at ``size`` × ``size`` (walls kept black with ``keep_walls``); at most ``max_images`` (evenly spaced).
+               interpolation: str = "levels", margin_fraction: float = 0.1, workers: int = 1) -> SplitData:
+    """The images of ``split`` framed at ``size`` × ``size`` (``render.load_map_image``); at most ``max_images`` (evenly spaced).
 
     ``workers`` threads decode in parallel (OpenCV releases the GIL): a GPU machine's cores read a
     data set of 500 px PNGs in seconds rather than minutes.
@@ -69,7 +69,7 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
     images = np.zeros((len(chosen), size, size), dtype=np.uint8)
 
     def read(i: int) -> None:
-        images[i] = load_map_image(dataset / chosen[i]["path"], size, keep_walls=keep_walls)
+        images[i] = load_map_image(dataset / chosen[i]["path"], size, margin_fraction, interpolation)  # type: ignore[arg-type]
 
     try:
         with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -81,13 +81,14 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
 
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
-            zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False) -> np.ndarray:
+            zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False, levels: bool = False) -> np.ndarray:
     """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
 
     With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
     at a random place on an unknown (205) canvas. The render scales every map to fill the image, so
     how much of the image a map fills says how large the known part is; zooming out breaks that cue,
-    which otherwise tells buildings apart rather than explored maps from unexplored ones.
+    which otherwise tells buildings apart rather than explored maps from unexplored ones. With
+    ``levels`` the shrunk image is snapped back to the three grey levels, like the model inputs.
     """
     out = np.empty_like(images)
     size = images.shape[1]
@@ -98,7 +99,8 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
             side = max(8, int(round(size * rng.uniform(*zoom_range))))
             canvas = np.full_like(image, UNKNOWN_GREY)
             top, left = (int(rng.integers(size - side + 1)) for _ in range(2))
-            canvas[top : top + side, left : left + side] = shrink(np.ascontiguousarray(image), (side, side), keep_walls)
+            small = shrink(np.ascontiguousarray(image), (side, side), keep_walls)
+            canvas[top : top + side, left : left + side] = snap_levels(small) if levels else small
             image = canvas
         out[i] = image
     return out

@@ -28,6 +28,7 @@ import torch
 from explorekit.input_encoding import ENCODINGS, encode
 from explorekit.model import (
     CLASS_NAMES,
+    OUTPUT_STRIDES,
     CheckpointMetadata,
     Classifier,
     build_model,
@@ -66,7 +67,9 @@ def validate(cfg: dict[str, Any]) -> None:
     check_choice("balance", cfg["balance"], ("class_weights", "episode", "none"))
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
-    check_choice("downscale", cfg["downscale"], ("area", "walls"))
+    check_choice("downscale", cfg["downscale"], ("area", "walls", "levels"))
+    check_choice("output_stride", cfg["output_stride"], OUTPUT_STRIDES)
+    check_range("margin_fraction", cfg["margin_fraction"], low=0.0, high=10.0)
     check_choice("encoding", cfg["encoding"], ENCODINGS)
     low, high = cfg["zoom_range"]
     if not 0.1 <= low <= high <= 1.0:
@@ -181,16 +184,20 @@ def train(cfg: dict[str, Any]) -> Path:
     generated = generation_config(dataset)
     rule = rule_from_mapping(dict(generated.get("labels", {})))
     size = int(cfg["input_size"])
-    keep_walls = cfg["downscale"] == "walls"
-    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), keep_walls, int(cfg["load_workers"]))
+    interpolation = str(cfg["downscale"])
+    keep_walls, levels = interpolation in ("walls", "levels"), interpolation == "levels"
+    margin_fraction = float(cfg["margin_fraction"])
+    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), interpolation, margin_fraction,
+                               int(cfg["load_workers"]))
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
     train_split, val_split = splits["train"], splits["val"]
-    render = {"margin_m": float(generated.get("margin_m", 10.0)),
-              "interpolation": "walls" if keep_walls else str(generated.get("interpolation", "area"))}
-    metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render, encoding=str(cfg["encoding"]))
-    model = build_model().to(device)
+    render = {"margin_fraction": margin_fraction, "interpolation": interpolation}
+    output_stride = int(cfg["output_stride"])
+    metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render, encoding=str(cfg["encoding"]),
+                                  output_stride=output_stride)
+    model = build_model(output_stride=output_stride).to(device)
     if cfg["pretrained"]:
         _load_pretrained(model, str(cfg["pretrained"]), bool(cfg["pretrained_head"]))
     # NHWC convolutions: 29 instead of 23 training images/s on the 2-core CPU (B1, 128 px, batch 16).
@@ -226,7 +233,7 @@ def train(cfg: dict[str, Any]) -> Path:
             step_rng = np.random.default_rng([int(cfg["seed"]), global_step])
             idx = sampler.batch(batch, step_rng) if sampler else np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
             images = augment(train_split.images[idx], step_rng,
-                             float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]), keep_walls)
+                             float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]), keep_walls, levels)
             targets = torch.from_numpy(train_split.labels[idx]).to(device)
             with autocast(cfg, device):
                 logits = model(preprocess_batch(classifier, images, device).contiguous(memory_format=torch.channels_last))
@@ -323,6 +330,7 @@ def _write_checkpoint(cfg: dict[str, Any], classifier: Classifier, summary: dict
         metrics=metrics,
         render=classifier.metadata.render,
         encoding=classifier.metadata.encoding,
+        output_stride=classifier.metadata.output_stride,
     )
     model = copy.deepcopy(classifier.module).half() if cfg["fp16_weights"] else classifier.module
     return save_checkpoint(Path(cfg["checkpoint_out"]).expanduser().resolve(), model, metadata)

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from explorekit.grid import UNKNOWN, OccupancyGrid
-from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest, render_grid
+from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest
 from explorekit.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import check_range
 
@@ -84,8 +84,7 @@ class ClassifierSaliencyBase:
     def render(self, known: OccupancyGrid) -> RenderedMap:
         """The classifier image of ``known``, drawn as the checkpoint's training images were."""
         assert self.classifier is not None
-        options = self.classifier.metadata.render
-        return render_grid(known, self.image_size, float(options["margin_m"]), options["interpolation"])
+        return self.classifier.render(known)
 
     def compute(self, known: OccupancyGrid) -> SaliencyMap | None:
         """The saliency of ``known``, recomputed on every k-th call that finds the map changed enough."""

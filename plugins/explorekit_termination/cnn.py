@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 from explorekit.protocols import DecisionState
-from explorekit.render import grid_digest, render_grid
+from explorekit.render import grid_digest
 from explorekit.validation import check_choice, check_range
 
 if TYPE_CHECKING:
@@ -82,6 +82,4 @@ class CnnTermination:
             and saliency.transform.size == (self.classifier.input_size, self.classifier.input_size)
         ):
             return saliency.p_explored, "saliency"
-        options = self.classifier.metadata.render
-        image = render_grid(state.known, self.classifier.input_size, float(options["margin_m"]), options["interpolation"]).image
-        return self.classifier.p_explored(image), "network"
+        return self.classifier.p_explored(self.classifier.render(state.known).image), "network"
