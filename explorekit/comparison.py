@@ -34,6 +34,7 @@ class RunRow:
     curve_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     curve_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
     end_s: float | None = None  # the run's final simulated time
+    saliency: dict[str, float] = field(default_factory=dict)  # explorekit.saliency_stats.summarise_saliency
 
 
 def label_for(strategy: str, beta: float) -> str:

@@ -36,11 +36,13 @@ DEFAULT_SIZE = 500
 DEFAULT_MARGIN_M = 10.0
 DEFAULT_MARGIN_FRACTION = 0.1
 
-# Grey levels of an external image → states (``snap_levels``). Anti-aliasing mixes a wall into the
-# free pixels around it: a pixel at least ~30 % wall on free (< 180) stays a wall; a free/unknown
-# mixture counts as free from about half free (≥ 230).
+# Grey levels of an external image → states (``snap_levels``). Anti-aliasing mixes walls into the
+# pixels around them; anything darker than every free/unknown mixture (< 200, as ``WALL_LEVEL``)
+# holds a wall: a wall covering a fifth of a free pixel stays a wall instead of reading as a speck of
+# unknown beside free space, which is what a frontier looks like. A free/unknown mixture counts as
+# free from about half free (≥ 230).
 EXTERNAL_FREE_MIN = 230
-EXTERNAL_OCCUPIED_BELOW = 180
+EXTERNAL_OCCUPIED_BELOW = 200
 # A known pixel of an external image counts for the crop only with this many known pixels in its 3 × 3
 # neighbourhood (itself included): lone pixels of noise do not stretch the frame.
 KNOWN_NEIGHBOURS_MIN = 3
@@ -132,13 +134,23 @@ def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str) -> np
     if interpolation != "nearest" and transform.scale < 1.0:
         out = _render_area(grey, transform, keep_walls=interpolation in ("walls", "levels"))
         return snap_levels(out) if interpolation == "levels" else out
+    return _sample(grey, transform, UNKNOWN_GREY)
+
+
+def known_pixels(known: OccupancyGrid, transform: ImageTransform) -> np.ndarray:
+    """Which pixels of the image frame ``transform`` show a known cell (the cell under each pixel centre)."""
+    return _sample(known.data, transform, UNKNOWN) != UNKNOWN
+
+
+def _sample(values: np.ndarray, transform: ImageTransform, outside: int) -> np.ndarray:
+    """The value of the cell under each pixel centre of ``transform``'s image; ``outside`` off the grid."""
     n_rows, n_cols = transform.size
     rows = np.floor((np.arange(n_rows) + 0.5) / transform.scale + transform.row_offset).astype(np.int64)
     cols = np.floor((np.arange(n_cols) + 0.5) / transform.scale + transform.col_offset).astype(np.int64)
-    padded = np.pad(grey, 1, constant_values=UNKNOWN_GREY)
-    rows = np.clip(rows + 1, 0, padded.shape[0] - 1)
-    cols = np.clip(cols + 1, 0, padded.shape[1] - 1)
-    return padded[np.ix_(rows, cols)]
+    out = values[np.ix_(np.clip(rows, 0, values.shape[0] - 1), np.clip(cols, 0, values.shape[1] - 1))]
+    out[(rows < 0) | (rows >= values.shape[0]), :] = outside
+    out[:, (cols < 0) | (cols >= values.shape[1])] = outside
+    return out
 
 
 def shrink(image: np.ndarray, size: tuple[int, int], keep_walls: bool) -> np.ndarray:

@@ -24,6 +24,7 @@ from explorekit.comparison import (
     label_for,
     termination_timing,
 )
+from explorekit.saliency_stats import DEFAULT_BEFORE_COVERAGE, SUMMARY_KEYS
 from explorekit.tracking import _client, _retry, resolve_tracking_uri
 
 HEADERS = {"T_bar": "T̄"}
@@ -58,6 +59,7 @@ def load_runs(uri: str, experiment: str, sweep_id: str | None = None) -> list[Ru
             curve_t=np.array([m.step for m in history], dtype=float),
             curve_c=np.array([m.value for m in history], dtype=float),
             end_s=metrics.get("sim_time_s"),
+            saliency={key: metrics[f"saliency_{key}"] for key in SUMMARY_KEYS if f"saliency_{key}" in metrics},
         ))
     return rows
 
@@ -191,6 +193,24 @@ def termination_markdown(timings: list[TerminationTiming]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def saliency_markdown(rows: list[RunRow]) -> str:
+    """The saliency structure per environment and configuration: means over runs of ``saliency_stats`` figures."""
+    groups: dict[tuple[str, str], list[dict[str, float]]] = {}
+    for row in sorted(rows, key=lambda r: (r.map_id, r.label, r.seed)):
+        if row.saliency:
+            groups.setdefault((row.map_id, row.label), []).append(row.saliency)
+    lines = [f"# Saliency structure (decisions below {DEFAULT_BEFORE_COVERAGE:.0%} coverage, mean over runs)", "",
+             "| env | configuration | runs | decisions | ≥ 2 areas | all-zero CAM | median area (share of known) | ≥ 2 distinct S |",
+             "|---|---|---|---|---|---|---|---|"]
+    for (env, label), found in groups.items():
+        mean = {key: float(np.mean([f[key] for f in found if key in f])) for key in SUMMARY_KEYS}
+        lines.append(f"| {env} | {label} | {len(found)} | {mean['decisions']:.0f} | {mean['multi_area_share']:.0%} | "
+                     f"{mean['all_zero_share']:.0%} | {mean['median_area_fraction']:.1%} | {mean['distinct_s_share']:.0%} |")
+    if not groups:
+        lines.append("| — | no run with a saliency provider | | | | | | |")
+    return "\n".join(lines) + "\n"
+
+
 def write_report(rows: list[RunRow], out_dir: Path) -> dict[str, Path]:
     """Write every output of the report into ``out_dir``; returns them by kind."""
     table = build_table(rows)
@@ -202,6 +222,7 @@ def write_report(rows: list[RunRow], out_dir: Path) -> dict[str, Path]:
         "html": out_dir / "table1.html",
         "comparisons": out_dir / "comparisons.md",
         "termination": out_dir / "termination.md",
+        "saliency": out_dir / "saliency.md",
         "plot": out_dir / "progression.png",
         "data": out_dir / "table1.json",
     }
@@ -210,6 +231,7 @@ def write_report(rows: list[RunRow], out_dir: Path) -> dict[str, Path]:
     files["html"].write_text(to_html(table))
     files["comparisons"].write_text(comparisons_markdown(comparisons))
     files["termination"].write_text(termination_markdown(termination_timing(table)))
+    files["saliency"].write_text(saliency_markdown(rows))
     progression_plot(table, files["plot"])
     data = {env: {lab: {c: vars(cell) for c, cell in table.cells[env][lab].items()} for lab in table.labels[env]} for env in table.envs}
     files["data"].write_text(json.dumps({"cells": data, "failed": [r.run_id for r in table.failed],

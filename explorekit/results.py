@@ -30,6 +30,9 @@ class DecisionRecord:
 
     ``termination_scores`` holds, per criterion that scores maps (``last_probability``, like ``cnn``'s
     P(explored)), its score of the map this decision was taken on: the trace behind T̄.
+    ``saliency_areas``, ``saliency_area_fractions`` and ``saliency_all_zero`` describe the saliency map
+    the decision used (``saliency.area_structure``), ``saliency_distinct_values`` how many different
+    S(f) its frontiers got; ``None`` / empty without a saliency provider.
     """
 
     decision: int
@@ -44,6 +47,10 @@ class DecisionRecord:
     terms: dict[str, float] = field(default_factory=dict)
     reached: bool | None = None
     termination_scores: dict[str, float] = field(default_factory=dict)
+    saliency_areas: int | None = None
+    saliency_area_fractions: list[float] = field(default_factory=list)
+    saliency_all_zero: bool | None = None
+    saliency_distinct_values: int | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +78,7 @@ class RunResult:
     error: str | None = None
     peak_rss_mb: float = 0.0  # the process's peak resident memory so far (a sweep worker's, across its jobs)
     reachable_m2: float = 0.0  # the area that coverage is measured against
+    saliency_structure: dict[str, float] = field(default_factory=dict)  # explorekit.saliency_stats.summarise_saliency
 
     @property
     def final_coverage(self) -> float:
@@ -98,6 +106,7 @@ class RunResult:
             "peak_rss_mb": self.peak_rss_mb,
             "reachable_m2": self.reachable_m2,
             "saliency_values": self.saliency_values,
+            "saliency_structure": self.saliency_structure,
             "config": self.config,
             "error": self.error,
         }

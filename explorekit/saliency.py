@@ -72,6 +72,30 @@ def saliency_areas(heat: np.ndarray, theta: float = 0.1) -> tuple[np.ndarray, np
     return labels, values
 
 
+@dataclass(frozen=True)
+class AreaStructure:
+    """How a saliency map divides the known map: its areas, each area's share of the known cells, an all-zero CAM."""
+
+    areas: int
+    area_fractions: list[float]
+    all_zero: bool
+
+
+def area_structure(saliency: SaliencyMap, known_pixels: np.ndarray) -> AreaStructure:
+    """The ``AreaStructure`` of ``saliency`` given the image pixels that show known cells (a boolean mask).
+
+    An area's fraction counts its known pixels over all known pixels, so an area spread over the
+    unknown margin does not look larger than the part of the building it marks.
+    """
+    known_pixels = np.asarray(known_pixels, dtype=bool)
+    if known_pixels.shape != saliency.labels.shape:
+        raise SaliencyError(f"known-pixel mask of shape {known_pixels.shape} does not match the saliency image {saliency.labels.shape}")
+    areas = len(saliency.area_values) - 1
+    counts = np.bincount(saliency.labels[known_pixels], minlength=areas + 1)
+    total = max(1, int(np.count_nonzero(known_pixels)))
+    return AreaStructure(areas, [round(float(c) / total, 6) for c in counts[1:]], not bool(np.any(saliency.heat > 0)))
+
+
 def make_saliency_map(
     heat: np.ndarray, transform: ImageTransform, theta: float = 0.1, p_explored: float | None = None
 ) -> SaliencyMap:

@@ -122,6 +122,7 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
                     "decisions": summary["decisions"], "peak_rss_mb": summary.get("peak_rss_mb", 0.0)})
     if summary.get("t_bar") is not None:
         scalars["T_bar"] = summary["t_bar"]
+    scalars.update({f"saliency_{key}": value for key, value in summary.get("saliency_structure", {}).items()})
     scalars.update({f"time_{name}_s": value for name, value in summary["timings_s"].items()})
     metrics += [Metric(name, float(value), now, 0) for name, value in scalars.items()]
     params = [Param(k, v[:6000]) for k, v in flatten(summary["config"]).items()]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from explorekit.saliency import SaliencyError, make_saliency_map, saliency_areas
+from explorekit.saliency import SaliencyError, area_structure, make_saliency_map, saliency_areas
 from explorekit.transform import ImageTransform
 
 
@@ -70,3 +70,19 @@ def test_bad_heatmaps_are_refused(heat: np.ndarray, message: str) -> None:
 def test_heatmap_must_match_the_image_size() -> None:
     with pytest.raises(SaliencyError, match="does not match the image size"):
         make_saliency_map(np.zeros((10, 10)), ImageTransform.identity((12, 12)))
+
+
+def test_area_structure_counts_areas_and_their_share_of_the_known_pixels() -> None:
+    heat = np.zeros((20, 20), dtype=np.float32)
+    heat[2:6, 2:6] = 0.8  # 16 px, all known
+    heat[10:14, 10:20] = 0.5  # 40 px, half of them over the unknown margin
+    known = np.zeros((20, 20), dtype=bool)
+    known[:, :15] = True  # 300 known pixels
+    saliency = make_saliency_map(heat, ImageTransform.identity((20, 20)), theta=0.1)
+    structure = area_structure(saliency, known)
+    assert structure.areas == 2 and not structure.all_zero
+    assert structure.area_fractions == pytest.approx([16 / 300, 20 / 300], abs=1e-6)
+    empty = area_structure(make_saliency_map(np.zeros((20, 20)), ImageTransform.identity((20, 20))), known)
+    assert empty.areas == 0 and empty.area_fractions == [] and empty.all_zero
+    with pytest.raises(SaliencyError, match="does not match"):
+        area_structure(saliency, known[:10])
