@@ -17,10 +17,13 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from explorekit.maps import DEFAULT_MIN_REACHABLE_M2
 from explorekit.plugins import Registry
 from explorekit.validation import ConfigError, check_choice, check_range
 
 ALWAYS_ON_CRITERIA: tuple[str, ...] = ("frontiers_exhausted", "time_budget")
+# Keys of the map section that every map source shares; the engine reads them, not the source's Config.
+ENGINE_MAP_KEYS: tuple[str, ...] = ("start", "min_reachable_m2")
 
 
 def conf_dir() -> Path:
@@ -109,7 +112,10 @@ class Selection:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """A fully validated experiment: the components and the engine settings."""
+    """A fully validated experiment: the components and the engine settings.
+
+    ``min_reachable_m2`` is the least free area that must be reachable from the start (``map.min_reachable_m2``).
+    """
 
     seed: int
     beta: float
@@ -122,6 +128,7 @@ class RunSpec:
     frontiers: FrontierSettings
     runner: RunnerSettings
     raw: dict[str, Any]
+    min_reachable_m2: float = DEFAULT_MIN_REACHABLE_M2
 
 
 def _select(registry: Registry, kind: str, section: Any, key: str, name_key: str = "name") -> Selection:
@@ -147,6 +154,12 @@ def _start(map_section: dict[str, Any]) -> tuple[float, float, float] | None:
     return (x, y, rest[0] if rest else 0.0)  # type: ignore[return-value]
 
 
+def _min_reachable_m2(map_section: dict[str, Any]) -> float:
+    value = map_section.get("min_reachable_m2", DEFAULT_MIN_REACHABLE_M2)
+    check_range("map.min_reachable_m2", value, low=0.0)
+    return float(value)
+
+
 def resolve(cfg: DictConfig | dict[str, Any], registry: Registry) -> RunSpec:
     """Check every section of ``cfg`` and build the run's component selections."""
     raw = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
@@ -156,7 +169,8 @@ def resolve(cfg: DictConfig | dict[str, Any], registry: Registry) -> RunSpec:
     tracking = raw.get("tracking") or {}
     check_choice("tracking.backend", tracking.get("backend", "none"), ["mlflow", "none"])
     map_section = dict(raw.get("map") or {})
-    map_source = _select(registry, "map_source", {k: v for k, v in map_section.items() if k != "start"}, "map", "source")
+    source_section = {k: v for k, v in map_section.items() if k not in ENGINE_MAP_KEYS}
+    map_source = _select(registry, "map_source", source_section, "map", "source")
     termination = raw.get("termination") or {}
     if not isinstance(termination, dict):
         raise ConfigError(f"termination must be a mapping of criteria, got {termination!r}")
@@ -180,6 +194,7 @@ def resolve(cfg: DictConfig | dict[str, Any], registry: Registry) -> RunSpec:
         frontiers=build_config(FrontierSettings, raw.get("frontiers") or {}, "frontiers", drop=()),
         runner=build_config(RunnerSettings, raw.get("runner") or {}, "runner", drop=()),
         raw=raw,
+        min_reachable_m2=_min_reachable_m2(map_section),
     )
 
 

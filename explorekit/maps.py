@@ -3,6 +3,11 @@
 The reader follows map_server's ``trinary`` mode: a pixel value v gives occupancy probability
 p = (255 − v)/255 (or v/255 with ``negate: 1``); p > occupied_thresh is occupied, p < free_thresh
 is free, anything between is unknown.
+
+Unknown cells of a world (a ground-truth map) are outside the world: nothing was observed there, so
+the robot never enters them nor comes closer to them than its radius, as with walls
+(``traversable_mask``), a LiDAR beam that reaches one ends without a return
+(``sensing.beam_stops``), and they are never part of the reachable area.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from explorekit.grid import CellState, OccupancyGrid, Pose2D
 REQUIRED_KEYS = ("image", "resolution", "origin")
 KNOWN_KEYS = frozenset({"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"})
 MAX_CELLS = 50_000_000
+DEFAULT_MIN_REACHABLE_M2 = 10.0
 _SQUARE = np.ones((3, 3), dtype=np.uint8)
 
 
@@ -34,7 +40,7 @@ class MapFormatError(ValueError):
 
 
 class StartPoseError(ValueError):
-    """A start pose that is outside the map, in an obstacle, or boxed in."""
+    """A start pose that is outside the map, in an obstacle or unknown space, too close to either, or boxed in."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -203,13 +209,33 @@ def clearance_m(grid: OccupancyGrid) -> np.ndarray:
     return cv2.distanceTransform(not_occupied, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * grid.resolution_m
 
 
+def free_clearance_m(grid: OccupancyGrid) -> np.ndarray:
+    """Distance in metres from every cell to the nearest occupied or unknown cell (the map's edge counts
+    as open, as in ``clearance_m``)."""
+    return cv2.distanceTransform(grid.free.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * grid.resolution_m
+
+
 def traversable_mask(grid: OccupancyGrid, robot_radius_m: float) -> np.ndarray:
-    """Free cells where a disc of ``robot_radius_m`` touches no occupied cell."""
-    return grid.free & (clearance_m(grid) > robot_radius_m)
+    """Free cells where a disc of ``robot_radius_m`` touches no occupied and no unknown cell.
+
+    In a world this is where the robot fits: its unknown cells are outside it. In the robot's own map
+    it is where the planner may send the robot: an unknown cell there may be outside the world, so the
+    robot keeps as clear of it as of a wall. A scan marks free only cells that are free in the world
+    and never marks an occupied or unknown world cell free, so every cell traversable in the robot's
+    map is one where the robot fits in the world.
+    """
+    return grid.free & (free_clearance_m(grid) > robot_radius_m)
 
 
-def validate_start(gt: GroundTruthMap, start: Pose2D, robot_radius_m: float) -> tuple[int, int]:
-    """The start cell, after checking it is inside the map, free, clear of walls and not boxed in."""
+def validate_start(
+    gt: GroundTruthMap, start: Pose2D, robot_radius_m: float, min_reachable_m2: float = DEFAULT_MIN_REACHABLE_M2
+) -> tuple[int, int]:
+    """The start cell, after checking it is inside the map, free, clear of walls and of unknown space,
+    and that at least ``min_reachable_m2`` of free space is reachable from it.
+
+    A start in a small pocket (the tip of a ray fan, a speck of free space) would report full coverage
+    after a few seconds; the minimum area makes that an error instead.
+    """
     grid = gt.grid
     row, col = grid.world_to_cell(start.x, start.y)
     where = f"start pose ({start.x:.2f}, {start.y:.2f}) m on map {gt.map_id!r}"
@@ -218,22 +244,28 @@ def validate_start(gt: GroundTruthMap, start: Pose2D, robot_radius_m: float) -> 
     if grid.data[row, col] == CellState.OCCUPIED:
         raise StartPoseError(f"{where} lies in an obstacle")
     if grid.data[row, col] != CellState.FREE:
-        raise StartPoseError(f"{where} lies in unknown space")
-    clearance = float(clearance_m(grid)[row, col])
-    if clearance <= robot_radius_m:
-        raise StartPoseError(f"{where} is {clearance:.2f} m from a wall, closer than the robot radius {robot_radius_m} m")
-    reachable = reachable_area(gt, start, robot_radius_m)
-    if int(reachable.sum()) * grid.resolution_m**2 < 1.0:
-        raise StartPoseError(f"{where} is boxed in: less than 1 m² of free space is reachable")
+        raise StartPoseError(f"{where} lies in unknown space, which is outside the world")
+    wall = float(clearance_m(grid)[row, col])
+    if wall <= robot_radius_m:
+        raise StartPoseError(f"{where} is {wall:.2f} m from a wall, closer than the robot radius {robot_radius_m} m")
+    outside = float(free_clearance_m(grid)[row, col])
+    if outside <= robot_radius_m:
+        raise StartPoseError(f"{where} is {outside:.2f} m from unknown space (outside the world), closer than the robot "
+                             f"radius {robot_radius_m} m")
+    area_m2 = float(reachable_area(gt, start, robot_radius_m).sum()) * grid.resolution_m**2
+    if area_m2 < min_reachable_m2:
+        raise StartPoseError(f"{where} is boxed in: only {area_m2:.2f} m² of free space is reachable from it, less than "
+                             f"map.min_reachable_m2={min_reachable_m2:g} m²")
     return row, col
 
 
 def reachable_area(gt: GroundTruthMap, start: Pose2D, robot_radius_m: float) -> np.ndarray:
     """Free cells that a robot starting at ``start`` can sense from reachable poses.
 
-    The robot's centre moves through the traversable cells connected to the start; the area is that
-    component grown through free space (a geodesic dilation, so it never crosses a wall) by the
-    robot radius plus one cell, which takes in the cells along walls and in corners.
+    The robot's centre moves through the cells where it fits (``traversable_mask``) connected to
+    the start; the area is that component grown through free space (a geodesic dilation, so it never
+    crosses a wall or enters unknown space) by the robot radius plus one cell, which takes in the cells
+    along walls and in corners.
     """
     grid = gt.grid
     traversable = traversable_mask(grid, robot_radius_m).astype(np.uint8)
@@ -249,16 +281,18 @@ def reachable_area(gt: GroundTruthMap, start: Pose2D, robot_radius_m: float) -> 
 
 
 def default_start(gt: GroundTruthMap, robot_radius_m: float) -> Pose2D:
-    """A deterministic start: the most open cell of the largest traversable region inside the rooms.
+    """A deterministic start: the most open cell of the largest region where the robot fits, inside the rooms.
 
-    Room labels, when present, keep the start inside the building rather than in free space
-    outside its walls.
+    Openness is the distance to the nearest occupied or unknown cell, so the start is never the tip of
+    a ray fan of free space reaching into unknown. Room labels, when present, keep the start inside the
+    building rather than in free space outside its walls.
     """
     grid = gt.grid
-    clearance = clearance_m(grid)
+    clearance = free_clearance_m(grid)
     traversable = (grid.free & (clearance > robot_radius_m)).astype(np.uint8)
     if not traversable.any():
-        raise StartPoseError(f"map {gt.map_id!r} has no free cell with clearance above the robot radius {robot_radius_m} m")
+        raise StartPoseError(f"map {gt.map_id!r} has no free cell farther than the robot radius {robot_radius_m} m from "
+                             "every occupied and unknown cell")
     count, labels, stats, _ = cv2.connectedComponentsWithStats(traversable, connectivity=8, ltype=cv2.CV_32S)
     inside = gt.rooms > 0 if gt.rooms is not None else np.ones(grid.shape, dtype=bool)
     sizes = np.bincount(labels[inside & (labels > 0)], minlength=count)

@@ -134,7 +134,7 @@ def run_episode(
     sim = spec.simulator.cls(spec.simulator.config, gt)
     radius = float(sim.robot_radius_m)
     start = _start_pose(spec, gt, radius)
-    validate_start(gt, start, radius)
+    validate_start(gt, start, radius, spec.min_reachable_m2)
     reachable = reachable_area(gt, start, radius)
     strategy = spec.strategy.cls(spec.strategy.config, beta=spec.beta)
     provider = spec.saliency.cls(spec.saliency.config, seed=spec.seed)

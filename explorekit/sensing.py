@@ -3,7 +3,9 @@
 Rays are traced through grid cells exactly (Amanatides–Woo voxel traversal) in continuous cell
 coordinates (row, col), where cell (r, c) spans [r, r+1) × [c, c+1) and a world angle θ moves
 by (−sin θ, cos θ) in (row, col). The kernels are compiled with numba: they run once per scan
-and once per frontier per decision, the hottest loops of an episode.
+and once per frontier per decision, the hottest loops of an episode. A simulated beam that reaches
+an unknown cell of the ground truth ends there without a return (``beam_stops``): unknown cells are
+outside the world.
 """
 
 from __future__ import annotations
@@ -15,9 +17,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from explorekit.grid import FREE, OCCUPIED, UNKNOWN
+from explorekit.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.validation import check_range
 
+# What a beam does at a ground-truth cell (``beam_stops``): a free cell lets it pass, an occupied one
+# returns it, an unknown one (outside the world) ends it without a return.
+BEAM_PASSES, BEAM_RETURNS, BEAM_ENDS = np.uint8(0), np.uint8(1), np.uint8(2)
 
 
 @dataclass
@@ -206,10 +211,12 @@ def integrate_scan(known, r0, c0, angles, ranges, hits, valid, hit_cells):  # pr
 
 
 @numba.njit(cache=True, nogil=True)
-def _cast_and_integrate(known, occupied, r0, c0, base, offsets, max_range, noise, valid):  # pragma: no cover - compiled
+def _cast_and_integrate(known, stops, r0, c0, base, offsets, max_range, noise, valid):  # pragma: no cover - compiled
     # Each beam is traced once: the cells it crosses and their exit distances are kept, and the
     # update walks them again from that record. Integrating starts from the beam's origin and runs
     # the same traversal, so the record holds exactly the cells ``_integrate_beam`` would visit.
+    # A beam that reaches a BEAM_ENDS cell stops before it, without a return: the cell is not
+    # recorded, and every recorded cell was crossed completely before the range ran out.
     height, width = known.shape
     box = np.array([0, height, 0, width, 0], dtype=np.int64)
     # A ray crosses at most |Δrow| + |Δcol| + 2 ≤ √2·range + 2 cells before its entry passes the range.
@@ -225,9 +232,12 @@ def _cast_and_integrate(known, occupied, r0, c0, base, offsets, max_range, noise
         hit = False
         t = 0.0
         while 0 <= r < height and 0 <= c < width:
+            stop = stops[r, c]
+            if stop == BEAM_ENDS:
+                break
             rows[n], cols[n], exits[n] = r, c, min(t_max_r, t_max_c)
             n += 1
-            if occupied[r, c]:
+            if stop == BEAM_RETURNS:
                 hit = True
                 break
             if t_max_r < t_max_c:
@@ -313,9 +323,33 @@ _NO_NOISE = np.empty(0)
 _NO_DROPOUT = np.empty(0, dtype=np.bool_)
 
 
+def beam_stops(world: OccupancyGrid) -> np.ndarray:
+    """What a LiDAR beam does at each cell of a ground-truth world, for ``scan_into``: ``BEAM_PASSES``
+    through free cells, ``BEAM_RETURNS`` from occupied ones and ``BEAM_ENDS`` at unknown ones.
+
+    Unknown cells of a world are outside it: nothing was ever observed there, so a beam that reaches
+    one gives no return and observes nothing beyond, and the cell stays unknown.
+    """
+    stops = np.full(world.shape, BEAM_PASSES, dtype=np.uint8)
+    stops[world.occupied] = BEAM_RETURNS
+    stops[world.unknown] = BEAM_ENDS
+    return stops
+
+
+def _as_stops(stops: np.ndarray) -> np.ndarray:
+    """``stops`` as ``beam_stops`` codes: a bool occupied mask is read as a world without unknown cells."""
+    if stops.ndim != 2:
+        raise ValueError(f"scan_into needs a 2-D ground-truth array, got shape {stops.shape}")
+    if stops.dtype == np.bool_:
+        return stops.view(np.uint8)
+    if stops.dtype != np.uint8:
+        raise ValueError(f"scan_into needs beam_stops codes (uint8) or an occupied mask (bool), got {stops.dtype}")
+    return stops
+
+
 def scan_into(
     known: np.ndarray,
-    occupied: np.ndarray,
+    stops: np.ndarray,
     position_rc: tuple[float, float],
     heading: float,
     lidar: LidarConfig,
@@ -325,8 +359,11 @@ def scan_into(
     """One noisy scan of the ground truth from ``position_rc`` at ``heading``, integrated into ``known``
     in place; returns what ``integrate_scan`` returns.
 
-    It draws from ``rng`` in the order of ``beam_angles`` then ``simulate_scan``, and gives the very map
-    that ``integrate_scan(known, *position_rc, angles, *simulate_scan(...))`` gives, in one compiled pass
+    ``stops`` is the world as ``beam_stops`` gives it, or a bool occupied mask for a world without
+    unknown cells. It draws from ``rng`` in the order of ``beam_angles`` then ``simulate_scan`` (beams
+    that end at an unknown cell draw their noise too, so the stream does not depend on the world), and
+    on a world without unknown cells it gives the very map that
+    ``integrate_scan(known, *position_rc, angles, *simulate_scan(...))`` gives, in one compiled pass
     per beam instead of four passes and seven arrays per scan: the simulator scans every few
     decimetres, so this is the loop's hottest call.
     """
@@ -335,4 +372,5 @@ def scan_into(
     noise = rng.normal(0.0, lidar.noise_sigma_m / resolution_m, size=offsets.shape) if lidar.noise_sigma_m > 0 else _NO_NOISE
     valid = rng.random(offsets.shape) >= lidar.dropout if lidar.dropout > 0 else _NO_DROPOUT
     max_range = lidar.range_m / resolution_m
-    return _cast_and_integrate(known, occupied, position_rc[0], position_rc[1], base, offsets, max_range, noise, valid)
+    return _cast_and_integrate(known, _as_stops(stops), position_rc[0], position_rc[1], base, offsets, max_range, noise,
+                               valid)

@@ -3,3 +3,5 @@
 source: bundled
 id: kth_50015847
 start: [55.95, 68.35, 0.0]
+# min_reachable_m2: the least free area (m²) reachable from the start; a smaller one is a start-pose error.
+min_reachable_m2: 10.0

@@ -21,3 +21,5 @@ extra_door_probability: 0.25
 window_probability: 0.15
 max_rotation_deg: 0.0
 start: null
+# min_reachable_m2: the least free area (m²) reachable from the start; a smaller one is a start-pose error.
+min_reachable_m2: 10.0

@@ -1,5 +1,6 @@
 # The embedded simulator: a point robot with a 2-D LiDAR on the ground-truth grid.
 name: grid2d
+# The robot keeps robot_radius_m from occupied cells and from unknown ones (outside the world).
 robot_radius_m: 0.2
 speed_mps: 0.5
 turn_rate_dps: 90.0

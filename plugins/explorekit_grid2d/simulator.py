@@ -3,7 +3,8 @@
 The robot follows the planned path at a constant speed and turns at a constant rate; every
 ``scan_every_m`` of travel it takes a noisy 360° LiDAR scan of the ground truth and folds it into
 its known grid. Simulated time is travel time plus turning time, so it is proportional to distance
-as in the paper.
+as in the paper. Unknown cells of the ground truth are outside the world: the robot keeps its
+radius away from them as from walls, and a beam that reaches one ends there without a return.
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ import numpy as np
 
 from explorekit.cell_queries import any_bordering, any_in_state
 from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
-from explorekit.maps import GroundTruthMap, traversable_mask
+from explorekit.maps import GroundTruthMap, StartPoseError, traversable_mask
 from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
-from explorekit.sensing import LidarConfig, scan_into
+from explorekit.sensing import LidarConfig, beam_stops, scan_into
 from explorekit.validation import check_range
 
 
@@ -54,10 +55,12 @@ class Grid2DSimulator:
     ``step`` ends early, with ``goal_seen`` True, once none of ``goal.frontier_cells`` borders
     unknown space any more: the frontier has been seen, so driving on would waste time.
     It ends with ``blocked`` True when a scan reveals a wall on the rest of the path, or when the
-    next cell of the path is too narrow for the robot in the ground truth, beyond the footprint it
-    stands on. The planner only knows the walls it has seen, so it may route the robot into a slot
-    (the inside of a thick wall, say) whose far walls are still unknown; a real robot would stop
-    there rather than squeeze in and get stuck.
+    next cell of the path is one where the robot does not fit in the ground truth (closer than its
+    radius to an occupied or unknown cell), from the first step on: the robot never stands in such
+    a cell, and a real robot would stop there rather than squeeze in and get stuck. The runner plans
+    only through cells where the robot fits in its own map, which are cells where it fits in the
+    ground truth (``maps.traversable_mask``); the check guards the paths that leave a spot through the
+    robot's footprint and any path planned otherwise.
     """
 
     name: ClassVar[str] = "grid2d"
@@ -68,7 +71,7 @@ class Grid2DSimulator:
         self.ground_truth = ground_truth
         self.lidar = config.lidar
         self.robot_radius_m = config.robot_radius_m
-        self._occupied = np.ascontiguousarray(ground_truth.grid.occupied)
+        self._stops = beam_stops(ground_truth.grid)
         self._fits = traversable_mask(ground_truth.grid, config.robot_radius_m)
         self._known = unknown_like(ground_truth.grid)
         self._pose = Pose2D(0.0, 0.0, 0.0)
@@ -82,7 +85,14 @@ class Grid2DSimulator:
         return Observation(self._known, self._pose, self._time, self._distance)
 
     def reset(self, *, seed: int, start: Pose2D, on_scan: Callable[[ScanEvent], None] | None = None) -> Observation:
-        """Start a new episode at ``start`` with an unknown map and take the first scan."""
+        """Start a new episode at ``start`` with an unknown map and take the first scan.
+
+        A start in a cell where the robot does not fit is a ``StartPoseError``.
+        """
+        row, col = self.ground_truth.grid.world_to_cell(start.x, start.y)
+        if not (self.ground_truth.grid.in_bounds(row, col) and self._fits[row, col]):
+            raise StartPoseError(f"grid2d: start pose ({start.x:.2f}, {start.y:.2f}) m is in cell ({row}, {col}), where a "
+                                 f"robot of radius {self.robot_radius_m} m does not fit on map {self.ground_truth.map_id!r}")
         self._rng = np.random.default_rng(seed)
         self._known = unknown_like(self.ground_truth.grid)
         self._pose = start
@@ -95,7 +105,7 @@ class Grid2DSimulator:
     def _scan(self) -> None:
         grid = self._known
         row, col = grid.world_to_continuous(self._pose.x, self._pose.y)
-        _, top, bottom, left, right = scan_into(grid.data, self._occupied, (row, col), self._pose.theta, self.lidar,
+        _, top, bottom, left, right = scan_into(grid.data, self._stops, (row, col), self._pose.theta, self.lidar,
                                                 grid.resolution_m, self._rng)
         window = (slice(top, bottom), slice(left, right))
         if self._on_scan is not None:
@@ -124,9 +134,7 @@ class Grid2DSimulator:
         since_scan = 0.0
         info: dict[str, Any] = {"reached": False, "blocked": False, "goal_seen": False}
         truncated = False
-        escape = self.robot_radius_m / grid.resolution_m + 1.0
-        near_start = np.hypot(path[:, 0] - path[0, 0], path[:, 1] - path[0, 1]) <= escape
-        fits = (self._fits[path[:, 0], path[:, 1]] | near_start).tolist()
+        fits = self._fits[path[:, 0], path[:, 1]].tolist()
         last = len(path) - 1
         for i in range(1, len(path)):
             if not fits[i]:

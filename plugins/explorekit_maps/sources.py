@@ -39,7 +39,11 @@ class BundledMap:
 
 
 class MapServerFolder:
-    """Any ROS map_server map: a YAML file next to its PNG/PGM image."""
+    """Any ROS map_server map: a YAML file next to its PNG/PGM image.
+
+    A real SLAM map keeps its unknown cells (unexplored edges, ray fans, specks): they are outside the
+    world, never entered, seen through or counted as reachable (``explorekit.maps``).
+    """
 
     name: ClassVar[str] = "map_server"
 
