@@ -27,7 +27,13 @@ commands:
   sync [PATHS] [--uri U]  upload run folders missing from the tracking store (after an outage)
   evaluate-termination DIR [--checkpoint C] [--out O]
                           accuracy, precision, recall and F1 of the termination classifier on a folder
-                          with EXPLORED/ and NOT_EXPLORED/ map images
+                          with EXPLORED/ and NOT_EXPLORED/ map images (or one of them: what can be computed)
+  predict-termination PATH... [--checkpoint C] [--out O] [--saliency]
+                          P(explored) of unlabelled map images (files or folders), a plot per run of
+                          snapshots, and with --saliency each image's not-explored Grad-CAM heat
+  saliency-agreement MANIFEST [--split val] [--checkpoint C] [--out O]
+                          median Pearson correlation of that heat with the published classifier's
+                          on a data-set manifest's maps, with overlays
 """
 
 INPUT_ERRORS = (ConfigError, MapFormatError, StartPoseError, PluginError)
@@ -156,6 +162,14 @@ def main(argv: list[str] | None = None) -> None:
             from training.evaluate import main as evaluate_main
 
             raise SystemExit(evaluate_main(rest))
+        elif command == "predict-termination":
+            from training.predict import main as predict_main
+
+            raise SystemExit(predict_main(rest))
+        elif command == "saliency-agreement":
+            from training.predict import agreement_main
+
+            raise SystemExit(agreement_main(rest))
         elif command == "sync":
             from explorekit.sync import main as sync_main
 

@@ -103,8 +103,8 @@ def test_bad_inputs_get_clear_errors(trained, dataset, tmp_path):
         evaluate_termination(tmp_path, checkpoint)
     one_class = tmp_path / "one"
     shutil.copytree(dataset / "val" / "EXPLORED", one_class / "EXPLORED")
-    with pytest.raises(EvaluationError, match="only in EXPLORED/"):
-        evaluate_termination(one_class, checkpoint)
+    partial = evaluate_termination(one_class, checkpoint, tmp_path / "one-out").metrics
+    assert partial["precision"] is None and partial["not_computable"]["false_explored_rate"] == "NOT_EXPLORED/ images"
     corrupt = tmp_path / "corrupt"
     shutil.copytree(dataset / "val", corrupt)
     (corrupt / "NOT_EXPLORED" / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\nnot really")

@@ -1,9 +1,11 @@
 """Evaluate a termination checkpoint on a labelled folder of map images (the published data-set layout).
 
 ``DIR`` holds ``EXPLORED/`` and ``NOT_EXPLORED/`` subfolders of map images, grey or RGB, any size
-(brought to the model input by ``explorekit.render.load_map_image``). Prints accuracy, precision,
-recall and F1 of the ``explored`` class, writes ``probabilities.csv`` (one row per image),
-``confusion_matrix.png`` and ``metrics.json`` to ``out_dir``.
+(framed as the model input by ``Classifier.frame``). Prints accuracy, precision, recall and F1 of the
+``explored`` class, the share of maps called explored and the confusion counts, and writes
+``probabilities.csv`` (one row per image), ``confusion_matrix.png`` and ``metrics.json`` to ``out_dir``
+(default: a new ``outputs/evaluate-termination/<time>``). A folder with one class only is evaluated
+too: the figures that need the other class are ``None`` and listed in ``not_computable``.
 """
 
 from __future__ import annotations
@@ -19,16 +21,16 @@ from typing import Any
 import numpy as np
 
 from explorekit.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
-from explorekit.render import MapImageError
 from training.labels import LABEL_RULE_VERSION
 from training.metrics import binary_metrics, plot_confusion
+from training.predict import IMAGE_SUFFIXES, TerminationInputError, frame_files, new_output_dir, p_explored
 
 FOLDERS = {"EXPLORED": EXPLORED, "NOT_EXPLORED": NOT_EXPLORED}
-IMAGE_SUFFIXES = frozenset({".png", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"})
+NEEDS_BOTH_CLASSES = ("precision", "f1", "roc_auc", "average_precision")
+NEEDS_CLASS = {EXPLORED: "recall", NOT_EXPLORED: "false_explored_rate"}
 
-
-class EvaluationError(ValueError):
-    """A folder, image or checkpoint that cannot be evaluated; the message says which and why."""
+# The error of both termination commands: a folder, image or checkpoint that cannot be evaluated.
+EvaluationError = TerminationInputError
 
 
 @dataclass(frozen=True)
@@ -50,12 +52,28 @@ def _images(folder: Path) -> list[tuple[Path, int]]:
         found.extend((p, label) for p in files)
     if not found:
         raise EvaluationError(f"{folder} holds no map image in EXPLORED/ or NOT_EXPLORED/ ({', '.join(sorted(IMAGE_SUFFIXES))})")
-    present = {label for _, label in found}
-    if len(present) == 1:
-        have = "EXPLORED" if EXPLORED in present else "NOT_EXPLORED"
-        lack = "NOT_EXPLORED" if have == "EXPLORED" else "EXPLORED"
-        raise EvaluationError(f"{folder} has images only in {have}/; {lack}/ is missing or empty, and both classes are needed")
     return found
+
+
+def reportable_metrics(metrics: dict[str, Any], labels: np.ndarray) -> dict[str, Any]:
+    """``binary_metrics`` plus the share of maps called explored, with what ``labels`` cannot give set to ``None``.
+
+    One class alone cannot give precision, F1, ROC AUC or average precision (with explored maps
+    only every explored call is right; with not-explored maps only none is), nor recall without
+    explored maps or the false-explored rate without not-explored ones. ``not_computable`` maps each
+    such figure to the images it would need; it is empty when both classes are there.
+    """
+    (_, fp), (_, tp) = metrics["confusion"]
+    out = {**metrics, "share_called_explored": (tp + fp) / max(1, metrics["n"]), "not_computable": {}}
+    present = set(labels.tolist())
+    if len(present) == 2:
+        return out
+    missing = NOT_EXPLORED if EXPLORED in present else EXPLORED
+    folder = {label: name for name, label in FOLDERS.items()}[missing]
+    for name in (*NEEDS_BOTH_CLASSES, NEEDS_CLASS[missing]):
+        out[name] = None
+        out["not_computable"][name] = f"{folder}/ images"
+    return out
 
 
 def evaluate_termination(
@@ -67,15 +85,14 @@ def evaluate_termination(
     threshold: float = 0.5,
     batch_size: int = 16,
 ) -> EvaluationReport:
-    """Evaluate ``checkpoint`` (``None`` → the shipped one) on ``folder``; results go to ``out_dir`` (default ``folder/evaluation``).
+    """Evaluate ``checkpoint`` (``None`` → the shipped one) on ``folder``; results go to ``out_dir`` (default ``new_output_dir``).
 
     ``label_rule_version``: the label rule the checkpoint must have been trained with (``None``
-    accepts any). Raises ``EvaluationError`` for an empty folder, one class only, unreadable images
-    (all listed) or a checkpoint from another label rule; ``explorekit.model.CheckpointError`` for
-    a missing or incompatible checkpoint.
+    accepts any). Raises ``EvaluationError`` for an empty folder, unreadable images (all listed) or
+    a checkpoint from another label rule; ``explorekit.model.CheckpointError`` for a missing or
+    incompatible checkpoint.
     """
-    from explorekit.model import configure_torch_threads, load_checkpoint
-    from training.train import predict
+    from explorekit.model import load_checkpoint
 
     folder = Path(folder)
     files = _images(folder)
@@ -86,22 +103,10 @@ def evaluate_termination(
             f"checkpoint {classifier.path} was trained with label rule {found!r}, not {label_rule_version!r}; "
             "retrain it with `python -m training.train` or pass label_rule_version=None (--any-label-rule)"
         )
-    size = classifier.input_size
-    images, bad = np.zeros((len(files), size, size), dtype=np.uint8), []
-    for i, (path, _) in enumerate(files):
-        try:
-            images[i] = classifier.load_image(path)
-        except MapImageError as error:
-            bad.append(str(error))
-    if bad:
-        raise EvaluationError(f"{len(bad)} of {len(files)} images in {folder} cannot be used:\n  " + "\n  ".join(bad[:20]))
-    configure_torch_threads()
-    import torch
-
-    p = predict(classifier, images, batch_size, torch.device("cpu"))
+    p = p_explored(classifier, frame_files(classifier, [path for path, _ in files]).images, batch_size)
     labels = np.array([label for _, label in files])
-    metrics = binary_metrics(labels, p, threshold)
-    out = Path(out_dir) if out_dir is not None else folder / "evaluation"
+    metrics = reportable_metrics(binary_metrics(labels, p, threshold), labels)
+    out = Path(out_dir) if out_dir is not None else new_output_dir("evaluate-termination")
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "probabilities.csv"
     with csv_path.open("w", newline="") as handle:
@@ -115,11 +120,16 @@ def evaluate_termination(
 
 
 def format_report(report: EvaluationReport) -> str:
-    """The printed summary: n, accuracy, precision, recall, F1 (explored), false-explored rate, output files."""
+    """The printed summary: n, the figures computed, the confusion counts, what could not be computed, output files."""
     m = report.metrics
-    return (f"n={m['n']}  accuracy={m['accuracy']:.4f}  precision={m['precision']:.4f}  recall={m['recall']:.4f}  "
-            f"f1={m['f1']:.4f}  false_explored_rate={m['false_explored_rate']:.4f}\n"
-            f"probabilities: {report.probabilities_csv}\nconfusion matrix: {report.confusion_png}")
+    names = ("accuracy", "precision", "recall", "f1", "false_explored_rate", "share_called_explored")
+    figures = "  ".join(f"{name}={m[name]:.4f}" for name in names if m[name] is not None)
+    (tn, fp), (fn, tp) = m["confusion"]
+    lines = [f"n={m['n']}  {figures}", f"confusion: tn={tn} fp={fp} fn={fn} tp={tp} (positive = explored)"]
+    if m["not_computable"]:
+        needs = sorted(set(m["not_computable"].values()))
+        lines.append(f"cannot compute {', '.join(m['not_computable'])}: the folder has no {' or '.join(needs)}")
+    return "\n".join([*lines, f"probabilities: {report.probabilities_csv}", f"confusion matrix: {report.confusion_png}"])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -127,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="evaluate-termination", description=__doc__.splitlines()[0])
     parser.add_argument("folder", type=Path, help="folder with EXPLORED/ and NOT_EXPLORED/ subfolders of map images")
     parser.add_argument("--checkpoint", type=Path, default=None, help="termination checkpoint (default: the shipped one)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default: DIR/evaluation)")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: a new outputs/evaluate-termination/<time>)")
     parser.add_argument("--any-label-rule", action="store_true", help="accept a checkpoint trained with another label rule")
     args = parser.parse_args(argv)
     from explorekit.model import CheckpointError
