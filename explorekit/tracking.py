@@ -122,6 +122,8 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
                     "decisions": summary["decisions"], "peak_rss_mb": summary.get("peak_rss_mb", 0.0)})
     if summary.get("t_bar") is not None:
         scalars["T_bar"] = summary["t_bar"]
+    if summary.get("reachable_m2"):
+        scalars["reachable_m2"] = summary["reachable_m2"]
     scalars.update({f"saliency_{key}": value for key, value in summary.get("saliency_structure", {}).items()})
     scalars.update({f"time_{name}_s": value for name, value in summary["timings_s"].items()})
     metrics += [Metric(name, float(value), now, 0) for name, value in scalars.items()]

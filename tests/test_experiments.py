@@ -46,10 +46,14 @@ def test_smoke_sweep_report_matches_the_runs_own_results(smoke):
             values = [r["a_x"][column] for r in runs]
             assert table[label][column]["mean"] == pytest.approx(sum(values) / len(values))
             assert table[label][column]["n"] == 2
-    for name in ("table1.md", "table1.tex", "table1.html", "progression.png", "comparisons.md", "termination.md"):
+    for name in ("table1.md", "table1.tex", "table1.html", "progression.png", "comparisons.md", "termination.md",
+                 "s_distribution.png"):
         assert (root / "report" / name).stat().st_size > 100
     assert "NF+S(-2)" in report.stdout and "booktabs" in (root / "report" / "table1.tex").read_text()
     assert "Mann" in (root / "report" / "comparisons.md").read_text()
+    # Two β values of NF (0 and −2) are no sweep; kth_50052754 has no paper environment.
+    assert not (root / "report" / "beta_sweep.png").exists() and "beta_sweep.png not written" in report.stdout
+    assert "| | *paper e" not in (root / "report" / "table1.md").read_text()
 
 
 @pytest.mark.slow
@@ -163,3 +167,106 @@ def test_the_table_does_not_depend_on_the_order_runs_were_found_in():
     assert table.cells["m"]["NF"]["A_30"].mean == table.cells["m"]["NF+S(1)"]["A_30"].mean
     assert table.cells["m"]["NF"]["A_30"].best_overall and table.cells["m"]["NF+S(1)"]["A_30"].best_overall
     assert compare_to_base(build_table(rows[::-1])) == compare_to_base(table)
+
+
+@pytest.fixture(scope="module")
+def beta_sweep(tmp_path_factory):
+    """`+experiment=beta_sweep` cut down: NF at β = −2, 0, 1, two seeds, on kth_50052752 (set against the paper's
+    e3), random saliency without a network and the cnn criterion every 25 decisions at a low threshold."""
+    root = tmp_path_factory.mktemp("beta_sweep")
+    cli(root, "run", "-m", "+experiment=beta_sweep", "map=kth_50052752", "strategy=nf", "beta=-2,0,1", "seed=0,1",
+        "saliency=random", "saliency.statistics=relu_field", "termination.cnn.every_k=25",
+        "termination.cnn.threshold=0.1", "runner.overlay_every=0", f"hydra.sweep.dir={root / 'sweep'}")
+    report = cli(root, "report", "--experiment", "beta_sweep", "--out", str(root / "report"))
+    results = {(r["config"]["beta"], r["seed"]): r for r in
+               (json.loads(p.read_text()) for p in sorted((root / "sweep").glob("*/result.json")))}
+    assert len(results) == 6
+    return root, report, results
+
+
+@pytest.mark.slow
+def test_table1_sets_the_papers_cell_under_ours_in_every_format(beta_sweep):
+    root, _, results = beta_sweep
+    lines = (root / "report" / "table1.md").read_text().splitlines()
+    ours = next(i for i, line in enumerate(lines) if line.startswith("| kth_50052752 | NF+S(-2) |"))
+    a99 = [results[(-2.0, seed)]["a_x"]["A_99"] for seed in (0, 1)]
+    assert f"{sum(a99) / 2:.1f} ± " in lines[ours].split(" | ")[7]
+    assert lines[ours + 1] == ("| | *paper e3* | 246.8 ± 76.9 | 415.4 ± 94.8 | 749.0 ± 107.9 | 1091.6 ± 202.7 | "
+                               "1273.0 ± 55.6 | 2592.6 ± 1177.4 | 1214.0 | |")
+    nf = next(i for i, line in enumerate(lines) if line.startswith("| kth_50052752 | NF |"))
+    assert lines[nf + 1].endswith("| 1853.2 ± 311.9 | — | |")  # the paper prints no T̄ for NF
+    change = next(line for line in lines if line.startswith("| kth_50052752 | NF+S(-2) | NF |"))
+    assert change.endswith(" / +40 % |")  # the paper's A_99 on e3: 2592.6 against NF's 1853.2
+    assert r"\textit{2592.6 $\pm$ 1177.4}" in (root / "report" / "table1.tex").read_text()
+    assert "<td><i>2592.6 ± 1177.4</i></td>" in (root / "report" / "table1.html").read_text()
+
+
+@pytest.mark.slow
+def test_comparisons_give_a_verdict_with_its_interval_for_each_paper_finding(beta_sweep):
+    from explorekit.comparison import FINDINGS
+
+    root, _, results = beta_sweep
+    text = (root / "report" / "comparisons.md").read_text()
+    verdicts = [line for line in text.splitlines() if line.startswith("- **")]
+    assert [line.split("**")[1] for line in verdicts] == [f.claim for f in FINDINGS]
+    for line in verdicts:
+        assert re.search(r"\*\*(reproduces|contradicts|cannot tell)\*\*", line), line
+    a99 = {beta: [results[(beta, seed)]["a_x"]["A_99"] for seed in (0, 1)] for beta in (-2.0, 0.0)}
+    diff = sum(a99[-2.0]) / 2 - sum(a99[0.0]) / 2
+    assert f"`kth_50052752` NF+S(-2) vs NF on A_99: Δ {diff:+.1f} s" in verdicts[0]
+    assert re.search(r"95 % CI \[[-+][0-9.]+, [-+][0-9.]+\] s, Mann–Whitney p = [0-9.]+, n = 2 vs 2", verdicts[0])
+    assert "e1 -18 %, e2 -21 %, e3 +40 %" in verdicts[0]  # the paper's own A_99 changes
+    assert "NF+S(1) vs NF on A_" in verdicts[1]
+    assert verdicts[2].endswith("**cannot tell**: no runs of IG+S(β), β > 0 beside IG with two or more seeds on the same building.")
+
+
+@pytest.mark.slow
+def test_termination_gives_coverage_unknown_area_and_time_saved_at_t_bar(beta_sweep):
+    root, _, results = beta_sweep
+    text = (root / "report" / "termination.md").read_text()
+    savings = text.split("# What stopping at T̄ would leave and save")[1].splitlines()
+    assert ("| env | configuration | runs with T̄ | coverage at T̄ | unknown at T̄ (m²) | unknown at T̄ (%) | "
+            "saved vs end (s) | saved vs end (%) | A_99 − T̄ (s) | paper T̄ (s) | paper coverage at T̄ |") in text
+    for beta, label in ((-2.0, "NF+S(-2)"), (0.0, "NF"), (1.0, "NF+S(1)")):
+        row = next(line for line in savings if line.startswith(f"| kth_50052752 | {label} | "))
+        cells = row.split(" | ")
+        with_t_bar = [results[(beta, seed)] for seed in (0, 1) if results[(beta, seed)]["t_bar"] is not None]
+        assert cells[2] == str(len(with_t_bar))
+        if with_t_bar:
+            saved = sum(r["sim_time_s"] - r["t_bar"] for r in with_t_bar) / len(with_t_bar)
+            assert float(cells[6]) == pytest.approx(saved, abs=0.51)
+    paper = next(line for line in savings if line.startswith("| kth_50052752 | NF+S(-2) | "))
+    assert paper.endswith("| 1214.0 | 93.4% (A_90–A_95) | +1379 | +53% |")
+
+
+@pytest.mark.slow
+def test_runs_carry_their_reachable_area_folder_and_saliency_provider(beta_sweep):
+    root, _, results = beta_sweep
+    rows = load_runs(f"sqlite:///{root}/mlflow.db", "beta_sweep")
+    assert len(rows) == 6 and {r.saliency_provider for r in rows} == {"random"}
+    for row in rows:
+        result = json.loads((Path(row.run_dir) / "result.json").read_text())
+        assert row.reachable_m2 == pytest.approx(result["reachable_m2"]) and row.reachable_m2 > 100
+        assert (row.label, row.seed) == ({-2.0: "NF+S(-2)", 0.0: "NF", 1.0: "NF+S(1)"}[result["config"]["beta"]], result["seed"])
+
+
+@pytest.mark.slow
+def test_the_beta_sweep_and_s_distribution_figures_are_written(beta_sweep):
+    root, report, results = beta_sweep
+    for name in ("beta_sweep.png", "s_distribution.png"):
+        assert (root / "report" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert all(r["saliency_values"] for r in results.values() if r["config"]["beta"] != 0.0)
+    assert "s_distribution.png: S(f) of every frontier at every decision, 6 runs read from their result.json; " \
+           "0 run(s) skipped: their folder is gone" in report.stdout
+    data = json.loads((root / "report" / "table1.json").read_text())
+    first = data["findings"][0]
+    assert first["claim"] == "NF+S(−2) shortens A_99" and [c["column"] for c in first["cells"]] == ["A_99"]
+    assert first["cells"][0]["paper_change"] == pytest.approx((2592.6 - 1853.17) / 1853.17)
+    gone = root / "sweep" / "0"
+    gone.rename(root / "moved")
+    try:
+        again = cli(root, "report", "--experiment", "beta_sweep", "--out", str(root / "again"))
+    finally:
+        (root / "moved").rename(gone)
+    assert "5 runs read from their result.json; 1 run(s) skipped: their folder is gone" in again.stdout
+    assert (root / "again" / "s_distribution.png").exists()
