@@ -11,6 +11,10 @@ defaults:
   - _self_
 
 seed: 0
+# The termination classifier that the cnn criterion and the saliency providers share (one forward pass
+# per decision); null: the shipped checkpoint explorekit/data/termination_b1.pt.
+classifier:
+  checkpoint: null
 # Weight of the saliency term beta * S(f); negative values avoid salient frontiers.
 beta: 0.0
 

@@ -67,11 +67,23 @@ class RunnerSettings:
 
 
 @dataclass
+class ClassifierSettings:
+    """The termination classifier shared by the ``cnn`` criterion and the saliency providers.
+
+    ``checkpoint``: its file (``None`` → the shipped one). The plugin sections read it through
+    ``${classifier.checkpoint}``, so one key selects the network for both and a decision runs it once.
+    """
+
+    checkpoint: Optional[str] = None
+
+
+@dataclass
 class ExplorekitSchema:
     """The top level of ``conf/config.yaml``; plugin sections are validated by their components."""
 
     seed: int = 0
     beta: float = 0.0
+    classifier: ClassifierSettings = field(default_factory=ClassifierSettings)
     simulator: Any = field(default_factory=dict)
     map: Any = field(default_factory=dict)
     strategy: Any = field(default_factory=dict)

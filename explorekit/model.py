@@ -52,7 +52,7 @@ OUTPUT_STRIDES: tuple[int, ...] = (32, 16)
 # features[6] is B1's last downsampling stage (stride 16 → 32); its first block's depthwise conv strides.
 _LAST_DOWNSAMPLING = 6
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "data" / "termination_b1.pt"
-TRAIN_HINT = "train one with `python -m training.train` (see training/MODEL_CARD.md) or pass checkpoint=<path>"
+TRAIN_HINT = "train one with `python -m training.train` (see training/MODEL_CARD.md) or select one with classifier.checkpoint=<path>"
 THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
 MAX_DEFAULT_THREADS = 8
 _configured_threads: int | None = None

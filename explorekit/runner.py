@@ -31,7 +31,9 @@ from explorekit.planning import distance_field, extract_path
 from explorekit.plugins import Registry, default_registry
 from explorekit.protocols import DecisionContext, DecisionState, Goal
 from explorekit.results import DecisionRecord, RunResult, write_result
-from explorekit.saliency import SaliencyMap
+from explorekit.render import known_pixels
+from explorekit.saliency import SaliencyMap, area_structure
+from explorekit.saliency_stats import summarise_saliency
 
 
 class PluginFailure(RuntimeError):
@@ -249,8 +251,12 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             except Exception as exc:
                 raise PluginFailure(f"strategy {spec.strategy.name!r} raised {type(exc).__name__}: {exc}") from exc
             timings["strategy"] += time.perf_counter() - t
+            structure: tuple[Any, ...] = ()
             if saliency is not None:
-                saliency_values.extend(saliency.value_at_cell(*f.centroid_cell) for f in frontiers)
+                values = [saliency.value_at_cell(*f.centroid_cell) for f in frontiers]
+                areas = area_structure(saliency, known_pixels(known, saliency.transform))
+                structure = (areas.areas, areas.area_fractions, areas.all_zero, len(set(values)))
+                saliency_values.extend(values)
                 if spec.runner.overlay_every and decision % spec.runner.overlay_every == 0:
                     t = time.perf_counter()
                     _save_overlay(output_dir, decision, known, saliency, frontiers)
@@ -273,7 +279,8 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             elif not reached and not step.info.get("goal_seen", False):
                 blacklist.fail(goal.cell)
             record = DecisionRecord(decision, obs.time_s, obs.distance_m, recorder.last_coverage, len(frontiers),
-                                    unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached, scores)
+                                    unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached, scores,
+                                    *structure)
             records.append(record)
             hook.explorekit_decision(record=record)
             decision += 1
@@ -315,6 +322,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         error=error,
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         reachable_m2=tracker.total * res * res,
+        saliency_structure=summarise_saliency(records),
     )
     if spec.runner.overlay_every and last_overlay is not None:
         last_decision, last_saliency, last_frontiers = last_overlay

@@ -12,6 +12,7 @@ from cnn_fixtures import make_checkpoint
 from explorekit.config import compose
 from explorekit.results import read_decisions
 from explorekit.runner import run_episode
+from explorekit.saliency_stats import summarise_saliency
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +33,7 @@ def explored_later_checkpoint(tmp_path_factory):
 def test_cnn_termination_with_saliency_runs_to_the_end(tmp_path, checkpoint, provider):
     cfg = compose([
         "map=kth_50052754", "tracking=none", "strategy=nf", "beta=-2", f"saliency={provider}",
-        f"saliency.checkpoint={checkpoint}", "termination=[frontiers_exhausted,time_budget,cnn]",
-        f"termination.cnn.checkpoint={checkpoint}", "runner.overlay_every=25",
+        f"classifier.checkpoint={checkpoint}", "termination=[frontiers_exhausted,time_budget,cnn]", "runner.overlay_every=25",
     ])
     result = run_episode(cfg, tmp_path)
     assert result.status == "frontiers_exhausted", result.reason
@@ -44,6 +44,10 @@ def test_cnn_termination_with_saliency_runs_to_the_end(tmp_path, checkpoint, pro
     decisions = read_decisions(tmp_path / "decisions.jsonl")
     assert all({"alpha_ig", "dist", "beta_s", "s", "ig", "dist_m"} <= set(d["terms"]) for d in decisions)
     assert all(d["terms"]["beta_s"] == pytest.approx(-2 * d["terms"]["s"]) for d in decisions)
+    assert all(len(d["saliency_area_fractions"]) == d["saliency_areas"] >= 0 for d in decisions)
+    assert all(0.0 < f <= 1.0 for d in decisions for f in d["saliency_area_fractions"])
+    assert all(d["saliency_areas"] == 0 for d in decisions if d["saliency_all_zero"])
+    assert result.saliency_structure == summarise_saliency(decisions) and result.saliency_structure["decisions"] > 0
     overlays = sorted((tmp_path / "overlays").glob("*.png"))
     assert len(overlays) >= 2
     assert json.loads((tmp_path / "result.json").read_text())["saliency_values"] == values
@@ -52,8 +56,8 @@ def test_cnn_termination_with_saliency_runs_to_the_end(tmp_path, checkpoint, pro
 def test_t_bar_is_recorded_in_record_mode_and_saliency_is_reused(tmp_path, explored_later_checkpoint):
     ck = explored_later_checkpoint
     cfg = compose([
-        "map=kth_50052754", "tracking=none", "strategy=nf", "beta=-2", "saliency=gradcam", f"saliency.checkpoint={ck}",
-        "termination=[frontiers_exhausted,time_budget,cnn]", f"termination.cnn.checkpoint={ck}",
+        "map=kth_50052754", "tracking=none", "strategy=nf", "beta=-2", "saliency=gradcam", f"classifier.checkpoint={ck}",
+        "termination=[frontiers_exhausted,time_budget,cnn]",
     ])
     result = run_episode(cfg, tmp_path)
     assert result.t_bar == result.triggers["cnn"] == 0.0
@@ -61,7 +65,7 @@ def test_t_bar_is_recorded_in_record_mode_and_saliency_is_reused(tmp_path, explo
 
     stop = compose([
         "map=kth_50052754", "tracking=none", "strategy=nf", "termination=[frontiers_exhausted,time_budget,cnn]",
-        f"termination.cnn.checkpoint={ck}", "termination.cnn.mode=stop",
+        f"classifier.checkpoint={ck}", "termination.cnn.mode=stop",
     ])
     stopped = run_episode(stop, tmp_path / "stop")
     assert stopped.status == "cnn" and stopped.decisions == 0

@@ -1,6 +1,6 @@
 # Grad-CAM of the termination classifier's not-explored class (the paper). impl: auto | fast | pytorch_grad_cam
 name: gradcam
-checkpoint: null
+checkpoint: ${classifier.checkpoint}   # set classifier.checkpoint, shared with the cnn criterion
 theta: 0.1
 threshold: 0.5
 every_k: 1

@@ -1,6 +1,6 @@
 # pytorch-grad-cam Grad-CAM++ of the not-explored class.
 name: gradcam_pp
-checkpoint: null
+checkpoint: ${classifier.checkpoint}   # set classifier.checkpoint, shared with the cnn criterion
 theta: 0.1
 threshold: 0.5
 every_k: 1

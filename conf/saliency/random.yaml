@@ -1,6 +1,6 @@
 # Ablation: random blobs with Grad-CAM's value statistics, no relation to the map. statistics: match_gradcam | relu_field
 name: random
-checkpoint: null
+checkpoint: ${classifier.checkpoint}   # set classifier.checkpoint, shared with the cnn criterion
 theta: 0.1
 threshold: 0.5
 every_k: 1

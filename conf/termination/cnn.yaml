@@ -4,4 +4,4 @@ cnn:
   threshold: 0.5
   mode: record
   every_k: 1
-  checkpoint: null
+  checkpoint: ${classifier.checkpoint}   # set classifier.checkpoint, shared with the saliency providers

@@ -11,7 +11,6 @@ torch is imported only when a provider is built, so importing the plugin stays c
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -20,7 +19,7 @@ import numpy as np
 from explorekit.grid import UNKNOWN, OccupancyGrid
 from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest
 from explorekit.saliency import SaliencyMap, make_saliency_map
-from explorekit.validation import check_range
+from explorekit.validation import ConfigError, check_range
 
 if TYPE_CHECKING:
     from explorekit.cam import CamResult, ClassifierSaliencyMap
@@ -37,7 +36,7 @@ class ClassifierConfig:
     every k-th call only, returning the previous map in between. ``recompute_fraction``: recompute
     only when more than this fraction of the known cells changed since the last computation (0, the
     default and the paper's semantics: every call). ``image_size``: the rendered image side
-    (``None`` → the checkpoint's input size).
+    (``None`` → the checkpoint's input size; any other size is a ``ConfigError`` when a checkpoint is read).
     """
 
     checkpoint: str | None = None
@@ -68,10 +67,9 @@ class ClassifierSaliencyBase:
         trained_size = self.classifier.input_size if self.classifier else None
         self.image_size: int = config.image_size or trained_size or DEFAULT_SIZE
         if trained_size is not None and self.image_size != trained_size:
-            warnings.warn(
-                f"saliency.image_size={self.image_size} differs from the checkpoint's input size "
-                f"{trained_size}; the classifier was not trained at this size",
-                stacklevel=2,
+            raise ConfigError(
+                f"saliency.image_size={self.image_size} differs from the input size {trained_size} of the checkpoint "
+                f"{self.classifier.path}; the classifier reads its own size: leave saliency.image_size=null"
             )
         self._calls = 0
         self._last: SaliencyMap | None = None

@@ -1,9 +1,9 @@
 """The ``random`` provider: a seeded ablation baseline with Grad-CAM's value statistics and no relation to the map.
 
 How the heatmap is made. A Grad-CAM of EfficientNet-B1 is a map on the last feature grid
-(input side / 32, e.g. 16 × 16 at 500 px) upsampled bilinearly, so its blobs are about 32 px
-wide. The random heatmap is built at the same scale: i.i.d. N(0, 1) values on a ``blob_cells``²
-grid, bilinearly resized to the image. Then, per ``statistics``:
+(input side / output stride, e.g. 16 × 16 at 256 px with stride 16) upsampled bilinearly. The random
+heatmap is built at the same scale: i.i.d. N(0, 1) values on a ``blob_cells``² grid (by default the
+checkpoint's CAM grid), bilinearly resized to the image. Then, per ``statistics``:
 
 * ``match_gradcam`` (default): the classifier's forward-only Grad-CAM of the *same* map is
   computed, and its values are handed out to the random field's pixels by rank (exact histogram
@@ -59,7 +59,8 @@ class RandomSaliency(ClassifierSaliencyBase):
     def __init__(self, config: "RandomSaliency.Config", *, seed: int = 0) -> None:
         super().__init__(config, seed=seed, use_classifier=config.statistics == "match_gradcam")
         self.rng = np.random.default_rng(seed)
-        self.blob_cells = config.blob_cells or math.ceil(self.image_size / FEATURE_STRIDE)
+        grid = self.classifier.cam_grid if self.classifier else math.ceil(self.image_size / FEATURE_STRIDE)
+        self.blob_cells = config.blob_cells or grid
 
     def random_noise(self) -> np.ndarray:
         """The next blob_cells² grid of i.i.d. N(0, 1) values."""
