@@ -127,11 +127,15 @@ def test_bad_inputs_get_clear_errors(trained, dataset, tmp_path):
         _train(lonely, tmp_path / "t2")
 
 
-def test_time_budget_ends_the_epoch_in_progress_and_keeps_its_model(dataset, tmp_path, capsys):
-    checkpoint = _train(dataset, tmp_path / "budget", "epochs=3", "max_minutes=1e-6", "load_workers=3")
-    assert "max_minutes=1e-06 reached after step 1" in capsys.readouterr().out
-    metrics = load_checkpoint(checkpoint).metadata.metrics
-    assert metrics["steps"] == 1 and len(metrics["history"]) == 1 and metrics["val"]["n"] > 0
+def test_time_budget_pauses_mid_epoch_and_the_same_command_continues(dataset, tmp_path, capsys):
+    out = tmp_path / "budget"
+    assert _train(dataset, out, "epochs=2", "max_minutes=1e-6", "load_workers=3") is None
+    assert "reached at step 1, inside epoch 1" in capsys.readouterr().out
+    paused_at = _train(dataset, out, "epochs=2", "max_minutes=1e-6", "load_workers=3")  # step 2 ends epoch 1; step 3 pauses
+    paused = load_checkpoint(paused_at).metadata.metrics
+    assert paused["steps"] == 3 and len(paused["history"]) == 1 and paused["val"]["n"] > 0
+    finished = load_checkpoint(_train(dataset, out, "epochs=2", "load_workers=3")).metadata.metrics
+    assert finished["steps"] == 4 and [h["step"] for h in finished["history"]] == [2, 4]
 
 
 def test_gpu_options_are_checked_on_a_cpu(dataset, tmp_path):

@@ -168,8 +168,13 @@ def _check_split(split: SplitData, dataset: Path) -> None:
         raise DatasetError(f"data set {dataset}: split 'train' has no {missing[0]!r} image; both classes are needed")
 
 
-def train(cfg: dict[str, Any]) -> Path:
-    """Train (or resume) and write the checkpoint ``cfg['checkpoint_out']``; returns its path."""
+def train(cfg: dict[str, Any]) -> Path | None:
+    """Train (or resume) and write the checkpoint ``cfg['checkpoint_out']``; returns its path.
+
+    ``max_minutes`` pauses the run where it is, mid-epoch: the resume state is saved, the best model so
+    far is evaluated and written, and the same command continues from that step. ``None`` when the
+    pause came before the first validation, so there is no model to write yet.
+    """
     validate(cfg)
     torch.manual_seed(int(cfg["seed"]))
     configure_torch_threads(int(cfg["threads"]))
@@ -221,7 +226,6 @@ def train(cfg: dict[str, Any]) -> Path:
     stopped = state.get("stopped", False)
     # The budget counts this process's training time; a resumed run gets a fresh one.
     deadline = time.monotonic() + 60.0 * float(cfg["max_minutes"]) if cfg["max_minutes"] is not None else math.inf
-    out_of_time = False
     while epoch < int(cfg["epochs"]) and not stopped:
         order = np.random.default_rng([int(cfg["seed"]), epoch]).permutation(len(train_split.labels))
         model.train()
@@ -244,12 +248,16 @@ def train(cfg: dict[str, Any]) -> Path:
             global_step += 1
             running = [running[0] + float(loss.item()) * len(idx), running[1] + int((logits.argmax(1) == targets).sum()), running[2] + len(idx)]
             bar.set_postfix(loss=f"{running[0] / running[2]:.3f}", img_s=f"{(step + 1 - step_in_epoch) * batch / (time.perf_counter() - t0):.1f}")
-            if global_step % int(cfg["save_every_steps"]) == 0:
+            out_of_time = time.monotonic() > deadline and step + 1 < steps_per_epoch
+            if global_step % int(cfg["save_every_steps"]) == 0 or out_of_time:
                 _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, step + 1, global_step, history, best_loss, bad_epochs, stopped),
                                                          "running": running, "mlflow_run_id": tracker.run_id})
-            if time.monotonic() > deadline:
-                out_of_time = True
+            if out_of_time:
                 break
+        if out_of_time:
+            print(f"max_minutes={cfg['max_minutes']} reached at step {global_step}, inside epoch {epoch + 1}: stopping; "
+                  "rerun the same command to continue from here", flush=True)
+            break
         val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, batch, device, criterion, autocast(cfg, device))
         model.train()
         record = {"epoch": epoch + 1, "step": global_step, "train_loss": running[0] / max(1, running[2]),
@@ -266,12 +274,12 @@ def train(cfg: dict[str, Any]) -> Path:
         else:
             bad_epochs += 1
             stopped = bad_epochs >= int(cfg["patience"])
-        if out_of_time:
-            print(f"max_minutes={cfg['max_minutes']} reached after step {global_step}: this epoch ended early; stopping", flush=True)
-            stopped = True
         epoch, step_in_epoch = epoch + 1, 0
         _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, 0, global_step, history, best_loss, bad_epochs, stopped),
                                                  "mlflow_run_id": tracker.run_id})
+    if not (out_dir / BEST_FILE).is_file():
+        print(f"no validated model yet, so no checkpoint was written; rerun the same command to continue from step {global_step}", flush=True)
+        return None
     model.load_state_dict(torch.load(out_dir / BEST_FILE, map_location=device, weights_only=True))
     return _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device)
 
