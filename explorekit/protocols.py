@@ -26,10 +26,11 @@ TerminationMode = Literal["stop", "record"]
 
 @dataclass(frozen=True)
 class Goal:
-    """A strategy's choice: the frontier, the target cell and why it won.
+    """The core's choice among the frontiers (``explorekit.utility``): the frontier, the target cell and why it won.
 
-    ``terms`` holds the weighted parts of the utility (``alpha_ig``, ``dist``, ``beta_s``) and the
-    raw values (``ig``, ``dist_m``, ``s``), so every decision can be explained and logged.
+    ``terms`` holds the weighted parts of the utility (``alpha_ig``, ``dist``, ``beta_s``; ``utility``
+    instead of the first two for a strategy that gives its own) and the raw values (``ig``, ``dist_m``,
+    ``s``), so every decision can be explained and logged.
     ``path`` and ``frontier_cells`` are filled in by the runner: the (row, col) cells from the robot
     to ``cell``, and the cells of the chosen frontier (so a simulator can stop once it is seen).
     """
@@ -44,7 +45,7 @@ class Goal:
 
 @dataclass(frozen=True)
 class DecisionContext:
-    """Everything a strategy may look at when it picks a frontier.
+    """Everything a strategy may look at when it scores the frontiers.
 
     ``ground_truth`` is there for oracle strategies such as IG*; a strategy meant for a real robot
     must not read it. ``distances_m`` is the path distance from the robot to every cell (inf where
@@ -59,7 +60,6 @@ class DecisionContext:
     distances_m: np.ndarray
     saliency: "SaliencyMap | None"
     lidar: "LidarConfig"
-    beta: float
     time_s: float
     decision: int
     rng: np.random.Generator
@@ -124,12 +124,39 @@ class StepResult:
 
 @runtime_checkable
 class Strategy(Protocol):
-    """Picks the next frontier. Built as ``cls(config, beta=β)``."""
+    """Says how much each frontier would reveal; the core chooses. Built as ``cls(config)``.
+
+    At every decision the core reads ``alpha`` (α in [0, 1]) and ``information_gain(ctx)``, then
+    picks the frontier of highest u(f) = α·IG(f) − (1−α)·dist(f) + β·S(f) (``explorekit.utility``):
+    IG and the path distance are min-max normalised over the frontiers, β is the run's top-level
+    ``beta`` and S(f) the saliency at the frontier, so β·S(f) applies to every strategy.
+    """
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+    alpha: float
+
+    def information_gain(self, ctx: DecisionContext) -> np.ndarray:
+        """IG per frontier, in the order of ``ctx.frontiers``: finite numbers on any scale."""
+        ...
+
+
+@runtime_checkable
+class UtilityStrategy(Protocol):
+    """A strategy that replaces α·IG − (1−α)·dist by a utility of its own. Built as ``cls(config)``.
+
+    ``utility(ctx)`` gives one finite value per frontier (in the order of ``ctx.frontiers``); the core
+    adds β·S(f) and picks the highest, ties to the nearer frontier, then the lower id. A strategy
+    with a ``utility`` method is scored by it alone: its ``information_gain`` and ``alpha``, if any,
+    are not read.
+    """
 
     name: ClassVar[str]
     Config: ClassVar[type]
 
-    def select_goal(self, ctx: DecisionContext) -> Goal | None: ...
+    def utility(self, ctx: DecisionContext) -> np.ndarray:
+        """The strategy's utility per frontier, higher is better, without the β·S(f) term."""
+        ...
 
 
 @runtime_checkable

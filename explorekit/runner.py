@@ -28,29 +28,17 @@ from explorekit.maps import GroundTruthMap, default_start, reachable_area, valid
 from explorekit.map_index import MapIndex
 from explorekit.metrics import CoverageTracker, CurveRecorder
 from explorekit.planning import distance_field, extract_path
-from explorekit.plugins import Registry, default_registry
-from explorekit.protocols import DecisionContext, DecisionState, Goal
+from explorekit.plugins import PluginError, Registry, default_registry
+from explorekit.protocols import DecisionContext, DecisionState
 from explorekit.results import DecisionRecord, RunResult, write_result
 from explorekit.render import known_pixels
 from explorekit.saliency import SaliencyMap, area_structure
 from explorekit.saliency_stats import summarise_saliency
+from explorekit.utility import StrategyOutputError, choose, is_scorable
 
 
 class PluginFailure(RuntimeError):
     """A plugin broke its contract during a run; the message names the plugin."""
-
-
-def _check_goal(goal: Any, frontiers: list[Frontier], strategy: str) -> Goal:
-    if not isinstance(goal, Goal):
-        raise PluginFailure(f"strategy {strategy!r} returned {type(goal).__name__}, expected Goal or None")
-    ids = {f.id: f for f in frontiers}
-    if goal.frontier_id not in ids:
-        raise PluginFailure(f"strategy {strategy!r} chose unknown frontier id {goal.frontier_id} (have {sorted(ids)})")
-    if not math.isfinite(goal.utility) or not all(math.isfinite(v) for v in goal.terms.values()):
-        raise PluginFailure(f"strategy {strategy!r} returned a non-finite utility {goal.utility} or terms {goal.terms}")
-    if tuple(goal.cell) != ids[goal.frontier_id].centroid_cell:
-        raise PluginFailure(f"strategy {strategy!r} chose cell {goal.cell}, not the centroid of frontier {goal.frontier_id}")
-    return goal
 
 
 def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[int, int], radius_m: float) -> np.ndarray:
@@ -138,7 +126,10 @@ def run_episode(
     start = _start_pose(spec, gt, radius)
     validate_start(gt, start, radius, spec.min_reachable_m2)
     reachable = reachable_area(gt, start, radius)
-    strategy = spec.strategy.cls(spec.strategy.config, beta=spec.beta)
+    strategy = spec.strategy.cls(spec.strategy.config)
+    if not is_scorable(strategy):
+        raise PluginError(f"strategy {spec.strategy.name!r} has neither utility(ctx) nor information_gain(ctx) with alpha "
+                          "(explorekit.protocols.Strategy, UtilityStrategy)")
     provider = spec.saliency.cls(spec.saliency.config, seed=spec.seed)
     criteria = [(sel.name, sel.cls(sel.config), getattr(sel.config, "mode", "stop")) for sel in spec.criteria]
     for plugin in observers:
@@ -244,10 +235,12 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
             if status != "running":
                 break
             ctx = DecisionContext(known, gt.grid, obs.pose, robot_cell, frontiers, distances, saliency, sim.lidar,
-                                  spec.beta, obs.time_s, decision, rng)
+                                  obs.time_s, decision, rng)
             t = time.perf_counter()
             try:
-                chosen = strategy.select_goal(ctx)
+                goal = choose(strategy, ctx, spec.beta)
+            except StrategyOutputError as exc:
+                raise PluginFailure(f"strategy {spec.strategy.name!r} {exc}") from exc
             except Exception as exc:
                 raise PluginFailure(f"strategy {spec.strategy.name!r} raised {type(exc).__name__}: {exc}") from exc
             timings["strategy"] += time.perf_counter() - t
@@ -262,10 +255,9 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
                     _save_overlay(output_dir, decision, known, saliency, frontiers)
                     timings["overlays"] += time.perf_counter() - t
                 last_overlay = (decision, saliency, frontiers)
-            if chosen is None:
-                status, reason = "frontiers_exhausted", f"strategy {spec.strategy.name!r} chose no frontier"
+            if goal is None:
+                status, reason = "frontiers_exhausted", "no frontier is left to choose"
                 break
-            goal = _check_goal(chosen, frontiers, spec.strategy.name)
             path = extract_path(distances, goal.cell, res)
             t = time.perf_counter()
             chosen_cells = next(f.cells for f in frontiers if f.id == goal.frontier_id)

@@ -11,8 +11,7 @@ import pytest
 
 from explorekit.config import compose
 from explorekit.hookspecs import hookimpl
-from explorekit.plugins import build_registry, make_manager
-from explorekit.protocols import Goal
+from explorekit.plugins import PluginError, build_registry, make_manager
 from explorekit.runner import run_episode
 from explorekit.saliency import SaliencyMap
 from explorekit.transform import ImageTransform
@@ -23,30 +22,41 @@ class Empty:
     pass
 
 
-def strategy(name, choose):
-    cls = type(name, (), {"name": name, "Config": Empty, "__init__": lambda self, config, beta=0.0: None,
-                          "select_goal": lambda self, ctx: choose(ctx)})
-    return cls
+def strategy(name, gain, alpha=0.5):
+    """A strategy class whose IG is ``gain(ctx)``."""
+    return type(name, (), {"name": name, "Config": Empty, "__init__": lambda self, config: None, "alpha": alpha,
+                           "information_gain": lambda self, ctx: gain(ctx)})
 
 
 def raises(ctx):
     if ctx.decision == 3:
         raise RuntimeError("boom in my strategy")
-    f = ctx.frontiers[0]
-    return Goal(f.id, f.centroid_cell, 0.0, {})
+    return np.ones(len(ctx.frontiers))
 
 
-def unknown_frontier(ctx):
-    return Goal(999, (0, 0), 0.0, {})
+def wrong_length(ctx):
+    return np.ones(len(ctx.frontiers) + 1)
 
 
-def nan_utility(ctx):
-    f = ctx.frontiers[0]
-    return Goal(f.id, f.centroid_cell, math.nan, {"u": math.nan})
+def nan_gain(ctx):
+    return np.full(len(ctx.frontiers), math.nan)
 
 
 def wrong_type(ctx):
-    return ctx.frontiers[0].centroid_cell
+    return "a lot"
+
+
+class OldStyle:
+    """The protocol before the core applied the utility: a strategy that picks the goal itself."""
+
+    name: ClassVar[str] = "old_style"
+    Config = Empty
+
+    def __init__(self, config):
+        pass
+
+    def select_goal(self, ctx):
+        return None
 
 
 class BadProvider:
@@ -76,8 +86,8 @@ class BadProvider:
 class Plugin:
     @hookimpl
     def explorekit_register_strategies(self):
-        return [strategy("raises", raises), strategy("unknown_frontier", unknown_frontier),
-                strategy("nan_utility", nan_utility), strategy("wrong_type", wrong_type)]
+        return [strategy("raises", raises), strategy("wrong_length", wrong_length), strategy("nan_gain", nan_gain),
+                strategy("wrong_type", wrong_type), strategy("bad_alpha", raises, alpha=-1.0), OldStyle]
 
     @hookimpl
     def explorekit_register_saliency_providers(self):
@@ -93,9 +103,10 @@ def registry():
     ("overrides", "message"),
     [
         (["strategy.name=raises", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'raises' raised RuntimeError: boom in my strategy"),
-        (["strategy.name=unknown_frontier", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'unknown_frontier' chose unknown frontier id 999"),
-        (["strategy.name=nan_utility", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'nan_utility' returned a non-finite utility"),
-        (["strategy.name=wrong_type", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'wrong_type' returned tuple, expected Goal"),
+        (["strategy.name=wrong_length", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'wrong_length' returned information_gain of shape"),
+        (["strategy.name=nan_gain", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'nan_gain' returned a non-finite information_gain"),
+        (["strategy.name=wrong_type", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'wrong_type' returned information_gain of type str"),
+        (["strategy.name=bad_alpha", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'bad_alpha' has alpha -1.0, expected a number in [0, 1]"),
         (["saliency.name=bad_provider", "+saliency.kind=nan"], "saliency provider 'bad_provider' returned NaN"),
         (["saliency.name=bad_provider", "+saliency.kind=shape"], "saliency provider 'bad_provider' returned a heatmap of shape (3, 3)"),
         (["saliency.name=bad_provider", "+saliency.kind=range"], "saliency provider 'bad_provider' returned heat outside [0, 1]"),
@@ -111,3 +122,10 @@ def test_misbehaving_plugin_fails_the_episode_with_its_name(tmp_path, registry, 
     assert saved["status"] == "failed" and message in saved["error"] and "Traceback" in saved["error"]
     assert (tmp_path / "curve.csv").exists() and (tmp_path / "final_map.png").exists()
     assert len(result.curve.time_s) >= 1  # the partial curve up to the failure is kept
+
+
+def test_a_strategy_the_core_cannot_score_is_refused_before_the_run(tmp_path, registry):
+    cfg = compose(["map=kth_50052754", "tracking=none", "strategy.name=old_style", "~strategy.alpha", "~strategy.ig_beams"])
+    with pytest.raises(PluginError, match=r"strategy 'old_style' has neither utility\(ctx\) nor information_gain\(ctx\) with alpha"):
+        run_episode(cfg, tmp_path, registry=registry)
+    assert not (tmp_path / "result.json").exists()

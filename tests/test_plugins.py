@@ -14,7 +14,7 @@ import pytest
 from conftest import REPO
 from explorekit.hookspecs import hookimpl
 from explorekit.plugins import KIND_HOOKS, PluginError, build_registry, make_manager
-from explorekit_strategies.frontier_utility import NearestFrontier
+from explorekit_strategies.information_gain import NearestFrontier
 
 EXPLOREKIT = str(Path(sys.executable).with_name("explorekit"))
 
@@ -76,7 +76,6 @@ def install_third_party(site: Path) -> None:
         from typing import ClassVar
 
         from explorekit.hookspecs import hookimpl
-        from explorekit.protocols import Goal
 
 
         class FarthestFrontier:
@@ -88,14 +87,11 @@ def install_third_party(site: Path) -> None:
             class Config:
                 pass
 
-            def __init__(self, config, *, beta=0.0):
+            def __init__(self, config):
                 self.config = config
 
-            def select_goal(self, ctx):
-                if not ctx.frontiers:
-                    return None
-                best = max(ctx.frontiers, key=lambda f: ctx.distances_m[f.centroid_cell])
-                return Goal(best.id, best.centroid_cell, float(ctx.distances_m[best.centroid_cell]), {})
+            def utility(self, ctx):
+                return [float(ctx.distances_m[f.centroid_cell]) for f in ctx.frontiers]
 
 
         @hookimpl

@@ -2,12 +2,13 @@
 
 from dataclasses import dataclass, replace
 
+import numpy as np
 import pytest
 
 from explorekit.config import compose
 from explorekit.hookspecs import hookimpl
 from explorekit.plugins import build_registry, make_manager
-from explorekit.protocols import Goal, StepResult
+from explorekit.protocols import StepResult
 from explorekit_grid2d.simulator import Grid2DSimulator
 
 
@@ -44,15 +45,14 @@ class TwoGoals:
     class Config:
         pass
 
-    def __init__(self, config, beta=0.0):
+    def __init__(self, config):
         self.cells = None
 
-    def select_goal(self, ctx):
+    def utility(self, ctx):
         if self.cells is None:
             self.cells = [f.centroid_cell for f in ctx.frontiers[:2]]
         target = self.cells[ctx.decision % 2]
-        frontier = next((f for f in ctx.frontiers if f.centroid_cell == target), ctx.frontiers[0])
-        return Goal(frontier.id, frontier.centroid_cell, 0.0, {})
+        return np.array([1.0 if f.centroid_cell == target else 0.0 for f in ctx.frontiers])
 
 
 class Plugin:

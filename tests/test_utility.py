@@ -1,4 +1,4 @@
-"""The shared utility u = α·IG − (1−α)·dist + β·S, with a test saliency provider."""
+"""The core's utility u = α·IG − (1−α)·dist + β·S, applied to every strategy, with a test saliency provider."""
 
 from dataclasses import dataclass
 from typing import ClassVar
@@ -15,8 +15,8 @@ from explorekit.protocols import DecisionContext
 from explorekit.saliency import make_saliency_map
 from explorekit.sensing import LidarConfig
 from explorekit.transform import ImageTransform
-from explorekit.utility import min_max, utilities
-from explorekit_strategies.frontier_utility import InformationGain, NearestFrontier, NearestConfig, UtilityConfig
+from explorekit.utility import StrategyOutputError, choose, min_max, utilities
+from explorekit_strategies.information_gain import GainConfig, InformationGain, NearestConfig, NearestFrontier
 
 
 def test_min_max_normalises_and_maps_constants_to_zero():
@@ -53,7 +53,7 @@ class TestProviderPlugin:
         return [RightHalfSaliency]
 
 
-def context(beta: float) -> DecisionContext:
+def context() -> DecisionContext:
     # Robot in the middle-left; a near frontier on the left, a farther one on the right.
     known = grid_from_rows([
         "?.........................?",
@@ -66,13 +66,11 @@ def context(beta: float) -> DecisionContext:
     dist = distance_field(known.free, robot, 0.1)
     saliency = RightHalfSaliency(RightHalfSaliency.Config()).compute(known)
     return DecisionContext(known, known, Pose2D(0, 0), robot, frontiers, dist, saliency, LidarConfig(),
-                           beta, 0.0, 0, np.random.default_rng(0))
+                           0.0, 0, np.random.default_rng(0))
 
 
 def chosen_column(beta: float) -> int:
-    strategy = NearestFrontier(NearestConfig(), beta=beta)
-    goal = strategy.select_goal(context(beta))
-    return goal.cell[1]
+    return choose(NearestFrontier(NearestConfig()), context(), beta).cell[1]
 
 
 def test_nf_takes_the_nearest_frontier_without_saliency():
@@ -82,8 +80,7 @@ def test_nf_takes_the_nearest_frontier_without_saliency():
 def test_positive_beta_prefers_salient_frontiers_negative_beta_avoids_them():
     assert chosen_column(10.0) == 25  # the salient right frontier outweighs its distance
     assert chosen_column(-10.0) == 1
-    ctx = context(10.0)
-    goal = NearestFrontier(NearestConfig(), beta=10.0).select_goal(ctx)
+    goal = choose(NearestFrontier(NearestConfig()), context(), 10.0)
     assert goal.terms["s"] == pytest.approx(0.2)
     assert goal.terms["beta_s"] == pytest.approx(2.0)
     assert goal.terms["dist"] == pytest.approx(1.0)
@@ -104,11 +101,68 @@ def test_ig_prefers_the_frontier_that_sees_more_unknown():
     ])
     frontiers = detect_frontiers(known)
     assert len(frontiers) == 1
-    strategy = InformationGain(UtilityConfig(alpha=0.5), beta=0.0)
+    strategy = InformationGain(GainConfig(alpha=0.5))
     ctx = DecisionContext(known, known, Pose2D(0, 0), (2, 9), frontiers, distance_field(known.free, (2, 9), 0.1),
-                          None, LidarConfig(), 0.0, 0.0, 0, np.random.default_rng(0))
+                          None, LidarConfig(), 0.0, 0, np.random.default_rng(0))
     gains = strategy.information_gain(ctx)
     assert gains[0] > 0
+
+
+class FarthestFirst:
+    """A strategy with a utility of its own: the path distance itself, so the farthest frontier wins."""
+
+    name: ClassVar[str] = "farthest_first"
+
+    @dataclass
+    class Config:
+        pass
+
+    def __init__(self, config):
+        self.config = config
+
+    def utility(self, ctx):
+        return np.array([ctx.distances_m[f.centroid_cell] for f in ctx.frontiers])
+
+
+class Constant:
+    """IG that does not depend on the frontier, with a configurable α (and a bad one on request)."""
+
+    name: ClassVar[str] = "constant"
+
+    def __init__(self, alpha, ig=None):
+        self.alpha, self.ig = alpha, ig
+
+    def information_gain(self, ctx):
+        return np.ones(len(ctx.frontiers)) if self.ig is None else self.ig
+
+
+def test_a_strategy_with_its_own_utility_still_gets_beta_s():
+    ctx = context()
+    far = choose(FarthestFirst(FarthestFirst.Config()), ctx, 0.0)
+    assert far.cell[1] == 25 and set(far.terms) == {"utility", "beta_s", "dist_m", "s"}
+    assert far.utility == pytest.approx(far.terms["dist_m"]) and far.terms["dist_m"] == pytest.approx(1.7)
+    # beta * S = -2 on the salient right frontier outweighs its 1.0 m lead in distance.
+    avoid = choose(FarthestFirst(FarthestFirst.Config()), ctx, -10.0)
+    assert avoid.cell[1] == 1 and avoid.terms["beta_s"] == 0.0
+    assert avoid.utility == pytest.approx(avoid.terms["utility"])
+
+
+def test_ties_go_to_the_nearer_frontier():
+    goal = choose(Constant(alpha=1.0), context(), 0.0)
+    assert goal.cell[1] == 1 and goal.terms["alpha_ig"] == 0.0 and goal.terms["ig"] == 1.0
+
+
+@pytest.mark.parametrize(("strategy", "message"), [
+    (Constant(alpha=1.5), "has alpha 1.5, expected a number in [0, 1]"),
+    (Constant(alpha="high"), "has alpha 'high' of type str"),
+    (Constant(alpha=0.5, ig=np.ones(5)), "returned information_gain of shape (5,) for 2 frontiers"),
+    (Constant(alpha=0.5, ig=np.array([1.0, np.nan])), "returned a non-finite information_gain: [nan]"),
+    (Constant(alpha=0.5, ig="lots"), "returned information_gain of type str"),
+])
+def test_unusable_strategy_output_is_refused_with_the_reason(strategy, message):
+    with pytest.raises(StrategyOutputError) as caught:
+        choose(strategy, context(), 0.0)
+    assert message in str(caught.value)
 
 
 def test_beta_runs_through_a_whole_episode_with_a_registered_test_provider(tmp_path):

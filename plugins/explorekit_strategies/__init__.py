@@ -1,9 +1,9 @@
-"""Built-in exploration strategies: NF, IG and IG* (paper §III-A), each with the β·S(f) term."""
+"""Built-in exploration strategies: NF, IG and IG* (paper §III-A); the core adds the β·S(f) term to each."""
 
 from __future__ import annotations
 
 from explorekit.hookspecs import hookimpl
-from explorekit_strategies.frontier_utility import InformationGain, NearestFrontier, OracleInformationGain
+from explorekit_strategies.information_gain import InformationGain, NearestFrontier, OracleInformationGain
 
 
 @hookimpl

@@ -1,4 +1,6 @@
-"""NF, IG and IG*: one utility, three ways to estimate the information gain of a frontier.
+"""NF, IG and IG*: three ways to estimate the information gain of a frontier, and their α.
+
+The core turns IG and α into the choice, u(f) = α·IG − (1−α)·dist + β·S (``explorekit.utility``).
 
 - NF (α = 0): IG is not used, the nearest frontier wins (up to β·S).
 - IG (α = 0.5): optimistic IG, the unknown cells a scan from the centroid would see if all
@@ -14,14 +16,13 @@ from typing import ClassVar
 import numpy as np
 
 from explorekit.grid import OccupancyGrid
-from explorekit.protocols import DecisionContext, Goal
+from explorekit.protocols import DecisionContext
 from explorekit.sensing import count_visible_unknown
-from explorekit.utility import select_by_utility
 from explorekit.validation import check_range
 
 
 @dataclass
-class UtilityConfig:
+class GainConfig:
     """α weighs IG against distance; ``ig_beams`` is the beam count of the simulated IG scan."""
 
     alpha: float = 0.5
@@ -32,24 +33,29 @@ class UtilityConfig:
         check_range("strategy.ig_beams", self.ig_beams, low=1, integer=True)
 
 
-class UtilityStrategy:
-    """Maximises u(f) = α·IG − (1−α)·dist + β·S; subclasses say how IG is estimated."""
+class VisibleUnknownGain:
+    """IG = the unknown cells a simulated scan from the frontier centroid sees; subclasses say what blocks it."""
 
     name: ClassVar[str] = ""
-    Config: ClassVar[type] = UtilityConfig
+    Config: ClassVar[type] = GainConfig
 
-    def __init__(self, config: UtilityConfig, *, beta: float = 0.0) -> None:
+    def __init__(self, config: GainConfig) -> None:
         self.config = config
-        self.beta = beta
         self._stamp: np.ndarray | None = None
         self._stamp_id = 0
+
+    @property
+    def alpha(self) -> float:
+        """The weight of IG against distance, from the strategy's config."""
+        return self.config.alpha
 
     def blocking(self, ctx: DecisionContext) -> np.ndarray:
         """The cells that stop the simulated IG scan."""
         raise NotImplementedError
 
     def information_gain(self, ctx: DecisionContext) -> np.ndarray:
-        """Unknown cells visible from each frontier centroid, with ``blocking`` cells stopping the beams."""
+        """Unknown cells visible from each frontier centroid, with ``blocking`` cells stopping the beams
+        (zeros when α = 0: the term does not count, so the scans are not cast)."""
         if self.config.alpha == 0.0:
             return np.zeros(len(ctx.frontiers))
         known: OccupancyGrid = ctx.known
@@ -66,16 +72,15 @@ class UtilityStrategy:
             gains[i] = count_visible_unknown(blocking, unknown, r + 0.5, c + 0.5, angles, max_range, self._stamp, self._stamp_id)
         return gains
 
-    def select_goal(self, ctx: DecisionContext) -> Goal | None:
-        return select_by_utility(ctx, self.config.alpha, self.beta, self.information_gain(ctx))
-
 
 @dataclass
-class NearestConfig(UtilityConfig):
+class NearestConfig(GainConfig):
+    """NF's default: α = 0, distance alone (up to β·S)."""
+
     alpha: float = 0.0
 
 
-class NearestFrontier(UtilityStrategy):
+class NearestFrontier(VisibleUnknownGain):
     """NF: the nearest frontier by path distance (α = 0)."""
 
     name: ClassVar[str] = "nf"
@@ -85,7 +90,7 @@ class NearestFrontier(UtilityStrategy):
         return ctx.known.occupied
 
 
-class InformationGain(UtilityStrategy):
+class InformationGain(VisibleUnknownGain):
     """IG: optimistic information gain, unknown space assumed free (α = 0.5)."""
 
     name: ClassVar[str] = "ig"
@@ -94,7 +99,7 @@ class InformationGain(UtilityStrategy):
         return ctx.known.occupied
 
 
-class OracleInformationGain(UtilityStrategy):
+class OracleInformationGain(VisibleUnknownGain):
     """IG*: exact information gain on the ground-truth map, a perfect map predictor (α = 0.5)."""
 
     name: ClassVar[str] = "ig_star"
