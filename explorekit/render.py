@@ -134,16 +134,19 @@ def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str) -> np
     if interpolation != "nearest" and transform.scale < 1.0:
         out = _render_area(grey, transform, keep_walls=interpolation in ("walls", "levels"))
         return snap_levels(out) if interpolation == "levels" else out
-    return _sample(grey, transform, UNKNOWN_GREY)
+    return sample_in_frame(grey, transform, UNKNOWN_GREY)
 
 
 def known_pixels(known: OccupancyGrid, transform: ImageTransform) -> np.ndarray:
     """Which pixels of the image frame ``transform`` show a known cell (the cell under each pixel centre)."""
-    return _sample(known.data, transform, UNKNOWN) != UNKNOWN
+    return sample_in_frame(known.data, transform, UNKNOWN) != UNKNOWN
 
 
-def _sample(values: np.ndarray, transform: ImageTransform, outside: int) -> np.ndarray:
-    """The value of the cell under each pixel centre of ``transform``'s image; ``outside`` off the grid."""
+def sample_in_frame(values: np.ndarray, transform: ImageTransform, outside: float) -> np.ndarray:
+    """The value of the cell under each pixel centre of ``transform``'s image; ``outside`` off the grid.
+
+    Any per-cell array goes: grey levels, cell states, or a heat map aligned with a map image.
+    """
     n_rows, n_cols = transform.size
     rows = np.floor((np.arange(n_rows) + 0.5) / transform.scale + transform.row_offset).astype(np.int64)
     cols = np.floor((np.arange(n_cols) + 0.5) / transform.scale + transform.col_offset).astype(np.int64)
@@ -309,3 +312,17 @@ def _check_interpolation(interpolation: str) -> None:
 def _check_size(size: int) -> None:
     if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or not 8 <= size <= 4096:
         raise ValueError(f"render size={size!r} must be an integer in [8, 4096]")
+
+
+def published_format(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_fraction: float = 0.25) -> np.ndarray:
+    """``known`` as the published data sets store a map: the whole grid (its unknown cells too, not a crop to
+    the known ones) in a centred square grown on every side by ``margin_fraction`` of its longer side, all
+    unknown beyond the grid, resized to ``size`` × ``size`` by area averaging (``cv2.INTER_AREA``).
+
+    Walls thinner than a pixel come out as every grey level between occupied and free or unknown, and
+    break up, as in the published images of large maps; ``frame_map_image`` frames such an image as the
+    model input. A grid smaller than the image is drawn with the cell under each pixel centre.
+    """
+    _check_size(size)
+    whole = (0, known.shape[0], 0, known.shape[1])
+    return _draw(grid_to_grey(known.data), square_frame(whole, _fraction_margin(whole, margin_fraction), size), "area")

@@ -5,7 +5,8 @@ coordinates (row, col), where cell (r, c) spans [r, r+1) × [c, c+1) and a world
 by (−sin θ, cos θ) in (row, col). The kernels are compiled with numba: they run once per scan
 and once per frontier per decision, the hottest loops of an episode. A simulated beam that reaches
 an unknown cell of the ground truth ends there without a return (``beam_stops``): unknown cells are
-outside the world.
+outside the world. A scan can be written into the map from a pose off the true one (``scan_into``'s
+``slam_sigma``), the registration error of a SLAM map.
 """
 
 from __future__ import annotations
@@ -19,6 +20,14 @@ import numpy as np
 
 from explorekit.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.validation import check_range
+
+# How far past a boundary met in the world (cells) the misregistered write looks for it: far below a cell,
+# far above the rounding of a traversal.
+_SLACK = 1e-6
+# Evidence of a misregistered map, counted per cell as gmapping counts it: a cell is occupied when more of the
+# beams that reached it ended there than passed through (hits − passes > 0). gmapping's own threshold, a
+# quarter of the beams, thickened walls enough to close 0.8 m passages behind the robot at σ_xy = 5 cm.
+_HIT, _PASS = 1, -1
 
 # What a beam does at a ground-truth cell (``beam_stops``): a free cell lets it pass, an occupied one
 # returns it, an unknown one (outside the world) ends it without a return.
@@ -271,6 +280,91 @@ def _cast_and_integrate(known, stops, r0, c0, base, offsets, max_range, noise, v
     return _box_result(box)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _trace_stops(stops, r0, c0, angle, max_range):  # pragma: no cover - compiled
+    """Where one beam stops in the world: (distance in cells, code), the code ``BEAM_RETURNS`` at a wall,
+    ``BEAM_ENDS`` at an unknown cell and ``BEAM_PASSES`` where the range ran out or the beam left the grid."""
+    height, width = stops.shape
+    r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angle)
+    t = 0.0
+    while 0 <= r < height and 0 <= c < width:
+        stop = stops[r, c]
+        if stop != BEAM_PASSES:
+            return t, stop
+        if t_max_r < t_max_c:
+            t = t_max_r
+            t_max_r += t_delta_r
+            r += step_r
+        else:
+            t = t_max_c
+            t_max_c += t_delta_c
+            c += step_c
+        if t > max_range:
+            break
+    return max_range, BEAM_PASSES
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _count(known, evidence, r, c, change, box):  # pragma: no cover - compiled
+    """Add ``change`` to a cell's evidence and set its state from it (occupied above 0, else free)."""
+    evidence[r, c] += change
+    state = OCCUPIED if evidence[r, c] > 0 else FREE
+    if known[r, c] != state:
+        known[r, c] = state
+        _grow(box, r, c)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _write_beam(known, evidence, r0, c0, angle, measured, code, wall_t, box):  # pragma: no cover - compiled
+    """Count one traced beam into ``evidence`` along the ray from (r0, c0) at ``angle``: a return is a hit of
+    the cell at ``wall_t`` (where the beam met the wall in the world), every cell before it a pass; a beam
+    that ended at an unknown cell passes only the cells it crossed completely. The cells it visits are
+    written as ``_cast_and_integrate`` would write them, but by their counts."""
+    height, width = known.shape
+    r, c, step_r, step_c, t_max_r, t_max_c, t_delta_r, t_delta_c = _start_ray(r0, c0, angle)
+    entry = 0.0
+    while 0 <= r < height and 0 <= c < width:
+        exit_t = min(t_max_r, t_max_c)
+        if code == BEAM_ENDS and exit_t > measured:
+            break
+        if code == BEAM_RETURNS and ((entry <= wall_t < exit_t) or (exit_t > measured and measured < entry - 1.0)):
+            _count(known, evidence, r, c, _HIT, box)
+            break
+        if exit_t <= measured or known[r, c] == UNKNOWN:
+            _count(known, evidence, r, c, _PASS, box)
+        if exit_t > measured and code == BEAM_PASSES:
+            break
+        entry = exit_t
+        if t_max_r < t_max_c:
+            t_max_r += t_delta_r
+            r += step_r
+        else:
+            t_max_c += t_delta_c
+            c += step_c
+
+
+@numba.njit(cache=True, nogil=True)
+def _cast_and_count_misregistered(known, evidence, stops, r0, c0, base, offsets, max_range, noise, valid,
+                                  error_r, error_c, error_theta):  # pragma: no cover - compiled
+    # Each beam is traced in the world from the true pose, then counted along the ray from the pose
+    # off by the registration error. The wall distance and the end of an ended beam are moved on by
+    # _SLACK cells, so that with an error of zero (up to rounding) the same cells are visited as by
+    # _cast_and_integrate, whose traversal of the same ray meets those boundaries exactly.
+    box = np.array([0, known.shape[0], 0, known.shape[1], 0], dtype=np.int64)
+    for i in range(offsets.shape[0]):
+        if valid.shape[0] and not valid[i]:
+            continue
+        t, code = _trace_stops(stops, r0, c0, base + offsets[i], max_range)
+        measured = t
+        if code == BEAM_RETURNS and noise.shape[0]:
+            measured = min(max(t + noise[i], 0.0), max_range)
+        elif code == BEAM_ENDS:
+            measured = t + _SLACK
+        _write_beam(known, evidence, r0 + error_r, c0 + error_c, base + offsets[i] + error_theta, measured, code,
+                    t + _SLACK, box)
+    return _box_result(box)
+
+
 @numba.njit(cache=True, nogil=True)
 def count_visible_unknown(blocking, unknown, r0, c0, angles, max_range, stamp, stamp_id):  # pragma: no cover
     """How many distinct ``unknown`` cells a scan from (r0, c0) would see, walls in ``blocking`` stopping it.
@@ -355,6 +449,8 @@ def scan_into(
     lidar: LidarConfig,
     resolution_m: float,
     rng: np.random.Generator,
+    slam_sigma: tuple[float, float] = (0.0, 0.0),
+    evidence: np.ndarray | None = None,
 ) -> tuple[int, int, int, int, int]:
     """One noisy scan of the ground truth from ``position_rc`` at ``heading``, integrated into ``known``
     in place; returns what ``integrate_scan`` returns.
@@ -366,11 +462,46 @@ def scan_into(
     ``integrate_scan(known, *position_rc, angles, *simulate_scan(...))`` gives, in one compiled pass
     per beam instead of four passes and seven arrays per scan: the simulator scans every few
     decimetres, so this is the loop's hottest call.
+
+    ``slam_sigma`` = (σ_xy in metres, σ_θ in radians) is the registration error of a SLAM map: the
+    beams are traced in the world from the true pose and written into ``known`` from that pose moved
+    by N(0, σ_xy) along each axis and turned by N(0, σ_θ) (``misregistration``, drawn after the beam
+    noise). Scans written from different poses disagree, so each cell's state is then decided by its
+    count of hits and passes over all scans, kept in ``evidence`` (``new_evidence``), as a SLAM map
+    decides it: a last-write-wins map would let one stray beam cut a hole through a wall, which the
+    planner then sends the robot through. (0, 0) draws nothing more, needs no ``evidence`` and writes
+    from the true pose.
     """
     base = heading + lidar.draw_phase(rng)
     offsets = _beam_offsets(lidar.fov_deg, lidar.beams)[0]
     noise = rng.normal(0.0, lidar.noise_sigma_m / resolution_m, size=offsets.shape) if lidar.noise_sigma_m > 0 else _NO_NOISE
     valid = rng.random(offsets.shape) >= lidar.dropout if lidar.dropout > 0 else _NO_DROPOUT
     max_range = lidar.range_m / resolution_m
-    return _cast_and_integrate(known, _as_stops(stops), position_rc[0], position_rc[1], base, offsets, max_range, noise,
-                               valid)
+    codes = _as_stops(stops)
+    if slam_sigma[0] == 0.0 and slam_sigma[1] == 0.0:
+        return _cast_and_integrate(known, codes, position_rc[0], position_rc[1], base, offsets, max_range, noise, valid)
+    if evidence is None or evidence.shape != known.shape or evidence.dtype != np.int32:
+        got = "none" if evidence is None else f"{evidence.dtype} {evidence.shape}"
+        raise ValueError(f"scan_into with slam_sigma={slam_sigma!r} needs int32 evidence of the map's shape {known.shape} "
+                         f"(new_evidence), got {got}")
+    error_r, error_c, error_theta = misregistration(rng, slam_sigma, resolution_m)
+    return _cast_and_count_misregistered(known, evidence, codes, position_rc[0], position_rc[1], base, offsets, max_range,
+                                         noise, valid, error_r, error_c, error_theta)
+
+
+def new_evidence(shape: tuple[int, int]) -> np.ndarray:
+    """The hit/pass evidence of a map that no scan has reached yet, for ``scan_into`` with a SLAM error."""
+    return np.zeros(shape, dtype=np.int32)
+
+
+def misregistration(rng: np.random.Generator, slam_sigma: tuple[float, float], resolution_m: float) -> tuple[float, float, float]:
+    """One scan's registration error (rows, cols, radians): N(0, σ_xy) metres along each axis, in cells, and
+    N(0, σ_θ) radians, for ``slam_sigma`` = (σ_xy, σ_θ); three draws from ``rng`` in that order.
+
+    A row step is a step in −y, which a zero-mean isotropic error does not notice.
+    """
+    sigma_xy, sigma_theta = slam_sigma
+    if sigma_xy < 0 or sigma_theta < 0:
+        raise ValueError(f"slam_sigma={slam_sigma!r} must be two standard deviations >= 0")
+    error_r, error_c, error_theta = rng.normal(0.0, 1.0, size=3) * (sigma_xy / resolution_m, sigma_xy / resolution_m, sigma_theta)
+    return float(error_r), float(error_c), float(error_theta)

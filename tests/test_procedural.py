@@ -1,7 +1,9 @@
-"""Procedural floor plans: seeded, distinct, valid (reachable start, connected rooms) and map_server round-trip."""
+"""Procedural floor plans: seeded, distinct, valid (reachable start, connected rooms), furnished on request, and
+map_server round-trip."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -62,6 +64,44 @@ def test_rotate_map_keeps_the_building_closed(small_map):
     assert area > 0.5 * reachable_area(small_map, default_start(small_map, RADIUS), RADIUS).sum()
 
 
+@pytest.mark.parametrize("seed", [0, 5, 23])
+@pytest.mark.parametrize("rotation", [0.0, 180.0])
+def test_clutter_furnishes_the_same_building_and_keeps_every_room_reachable(seed, rotation):
+    bare = ProceduralMap(ProceduralConfig(seed=seed, max_rotation_deg=rotation)).load()
+    furnished = ProceduralMap(ProceduralConfig(seed=seed, max_rotation_deg=rotation, clutter_per_100m2=8.0)).load()
+    assert furnished.grid.shape == bare.grid.shape
+    added = furnished.grid.occupied & ~bare.grid.occupied
+    assert not (bare.grid.occupied & ~furnished.grid.occupied).any()  # the walls, doors and windows stay as they were
+    pieces, _ = cv2.connectedComponents(added.astype(np.uint8), connectivity=8)
+    inside_m2 = np.count_nonzero(bare.rooms > 0) * 0.01
+    assert pieces - 1 > 2.0 * inside_m2 / 100  # of the 8 per 100 m² asked for, most found room (halls and corridors hold fewer)
+    start = default_start(furnished, RADIUS)
+    reachable = reachable_area(furnished, start, RADIUS)
+    inside = furnished.rooms > 0
+    assert (reachable & inside).sum() / inside.sum() > 0.97
+    assert set(np.unique(furnished.rooms[reachable & inside])) == set(np.unique(furnished.rooms[inside]))
+    again = ProceduralMap(ProceduralConfig(seed=seed, max_rotation_deg=rotation, clutter_per_100m2=8.0)).load()
+    assert np.array_equal(again.grid.data, furnished.grid.data)
+
+
+def test_clutter_pieces_are_small_and_no_clutter_leaves_the_building_as_it_was():
+    bare = ProceduralMap(ProceduralConfig(seed=7)).load()
+    assert np.array_equal(ProceduralMap(ProceduralConfig(seed=7, clutter_per_100m2=0.0)).load().grid.data, bare.grid.data)
+    furnished = ProceduralMap(ProceduralConfig(seed=7, clutter_per_100m2=10.0)).load()
+    added = (furnished.grid.occupied & ~bare.grid.occupied).astype(np.uint8)
+    count, _, stats, _ = cv2.connectedComponentsWithStats(added, connectivity=8)
+    assert count > 5
+    sides = np.maximum(stats[1:, cv2.CC_STAT_WIDTH], stats[1:, cv2.CC_STAT_HEIGHT])
+    # A piece is 2–12 cells (0.2–1.2 m) a side; pieces that touch make one larger component, a group of desks.
+    assert sides.min() >= 2 and np.mean(sides <= 12) > 0.8
+
+
+def test_clutter_is_a_map_option(registry):
+    spec = resolve(compose(["map=procedural", "map.seed=3", "map.clutter_per_100m2=4", "tracking=none"]), registry)
+    assert spec.map_source.config.clutter_per_100m2 == 4.0
+    assert compose(["map=procedural", "tracking=none"]).map.clutter_per_100m2 == 0.0
+
+
 def test_bad_options_name_key_and_range():
     with pytest.raises(ConfigError, match=r"map.max_side_m=15.0 is outside the allowed range \[20.0"):
         ProceduralConfig(max_side_m=15.0)
@@ -69,3 +109,5 @@ def test_bad_options_name_key_and_range():
         ProceduralConfig(wall_cells_max=9)
     with pytest.raises(ConfigError, match="map.seed"):
         ProceduralConfig(seed=-1)
+    with pytest.raises(ConfigError, match=r"map\.clutter_per_100m2=-1\.0 is outside"):
+        ProceduralConfig(clutter_per_100m2=-1.0)

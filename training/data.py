@@ -15,10 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from explorekit.model import CLASS_NAMES
-from explorekit.render import UNKNOWN_GREY, MapImageError, load_map_image, shrink, snap_levels
+from explorekit.render import UNKNOWN_GREY, MapImageError, frame_map_image, read_map_image, sample_in_frame, shrink, snap_levels
 
 
 class DatasetError(ValueError):
@@ -27,12 +28,17 @@ class DatasetError(ValueError):
 
 @dataclass(frozen=True)
 class SplitData:
-    """One split: images (N, S, S) uint8, labels (N,) with 1 = explored, and the manifest rows."""
+    """One split: images (N, S, S) uint8, labels (N,) with 1 = explored, and the manifest rows.
+
+    ``heat`` (N, S, S) uint8, when loaded: a reference saliency map of each image in the image's frame
+    (0–255; all zero where the manifest names none), the target of ``training.train saliency_weight``.
+    """
 
     name: str
     images: np.ndarray
     labels: np.ndarray
     rows: list[dict[str, str]]
+    heat: np.ndarray | None = None
 
     def counts(self) -> dict[str, int]:
         return {CLASS_NAMES[k]: int(np.sum(self.labels == k)) for k in range(len(CLASS_NAMES))}
@@ -57,19 +63,26 @@ def generation_config(dataset: Path) -> dict[str, Any]:
 
 
 def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,
-               interpolation: str = "levels", margin_fraction: float = 0.1, workers: int = 1) -> SplitData:
-    """The images of ``split`` framed at ``size`` × ``size`` (``render.load_map_image``); at most ``max_images`` (evenly spaced).
+               interpolation: str = "levels", margin_fraction: float = 0.1, workers: int = 1, heat: bool = False) -> SplitData:
+    """The images of ``split`` framed at ``size`` × ``size`` (``render.frame_map_image``); at most ``max_images`` (evenly spaced).
 
-    ``workers`` threads decode in parallel (OpenCV releases the GIL): a GPU machine's cores read a
-    data set of 500 px PNGs in seconds rather than minutes.
+    With ``heat``, each row's ``saliency`` image (a heat map over the whole map image, any size) is
+    resized to the map image and drawn into the same frame. ``workers`` threads decode in parallel
+    (OpenCV releases the GIL): a GPU machine's cores read a data set of 500 px PNGs in seconds.
     """
     chosen = [r for r in rows if r["split"] == split]
     if max_images is not None and len(chosen) > max_images:
         chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, max_images).astype(int)]
     images = np.zeros((len(chosen), size, size), dtype=np.uint8)
+    heats = np.zeros((len(chosen), size, size), dtype=np.uint8) if heat else None
 
     def read(i: int) -> None:
-        images[i] = load_map_image(dataset / chosen[i]["path"], size, margin_fraction, interpolation)  # type: ignore[arg-type]
+        grey = read_map_image(dataset / chosen[i]["path"])
+        framed = frame_map_image(grey, size, margin_fraction, interpolation)  # type: ignore[arg-type]
+        images[i] = framed.image
+        if heats is not None and chosen[i].get("saliency"):
+            source = cv2.resize(read_map_image(dataset / chosen[i]["saliency"]), grey.shape[::-1], interpolation=cv2.INTER_LINEAR)
+            heats[i] = sample_in_frame(source, framed.transform, 0)
 
     try:
         with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -77,11 +90,12 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
     except MapImageError as error:
         raise DatasetError(f"data set {dataset}, split {split}: {error}") from None
     labels = np.array([CLASS_NAMES.index(r["label"]) for r in chosen], dtype=np.int64)
-    return SplitData(split, images, labels, chosen)
+    return SplitData(split, images, labels, chosen, heats)
 
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
-            zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False, levels: bool = False) -> np.ndarray:
+            zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False, levels: bool = False,
+            heat: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
 
     With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
@@ -89,18 +103,31 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
     how much of the image a map fills says how large the known part is; zooming out breaks that cue,
     which otherwise tells buildings apart rather than explored maps from unexplored ones. With
     ``levels`` the shrunk image is snapped back to the three grey levels, like the model inputs.
+    ``heat`` (aligned with ``images``) gets the same turns, flips and zoom and is returned beside them;
+    the random draws do not depend on it.
     """
     out = np.empty_like(images)
+    heat_out = None if heat is None else np.empty_like(heat)
     size = images.shape[1]
     for i, image in enumerate(images):
-        turned = np.rot90(image, int(rng.integers(4)))
-        image = turned[:, ::-1] if rng.random() < 0.5 else turned
+        turns, flip = int(rng.integers(4)), rng.random() < 0.5
+        layers = [image] if heat is None else [image, heat[i]]
+        layers = [np.rot90(layer, turns) for layer in layers]
+        layers = [layer[:, ::-1] if flip else layer for layer in layers]
         if rng.random() < zoom_probability:
             side = max(8, int(round(size * rng.uniform(*zoom_range))))
-            canvas = np.full_like(image, UNKNOWN_GREY)
             top, left = (int(rng.integers(size - side + 1)) for _ in range(2))
-            small = shrink(np.ascontiguousarray(image), (side, side), keep_walls)
+            small = shrink(np.ascontiguousarray(layers[0]), (side, side), keep_walls)
+            canvas = np.full_like(layers[0], UNKNOWN_GREY)
             canvas[top : top + side, left : left + side] = snap_levels(small) if levels else small
-            image = canvas
-        out[i] = image
-    return out
+            zoomed = [canvas]
+            if heat is not None:
+                heat_canvas = np.zeros_like(layers[1])
+                heat_canvas[top : top + side, left : left + side] = cv2.resize(np.ascontiguousarray(layers[1]), (side, side),
+                                                                               interpolation=cv2.INTER_AREA)
+                zoomed.append(heat_canvas)
+            layers = zoomed
+        out[i] = layers[0]
+        if heat_out is not None:
+            heat_out[i] = layers[1]
+    return out if heat_out is None else (out, heat_out)

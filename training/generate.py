@@ -1,13 +1,14 @@
 """Dataset generation: exploration episodes on the training buildings → labelled map snapshots.
 
 ``python -m training.generate [overrides]`` (config ``training/conf/generate.yaml``). Each episode runs
-one strategy from one random start on one building with randomised LiDAR noise (or, in a section's
-``<kind>_clean_runs``, the simulator's own LiDAR), renders the known map every ``interval_s`` of
-simulated time, and labels every snapshot against the episode's final map
-(``training.labels``). Images go to ``<dataset>/<split>/<EXPLORED|NOT_EXPLORED>/`` and one row per image
-to ``<dataset>/manifest.csv``. Episodes run in parallel (joblib, ``n_jobs``) behind a tqdm bar; each
-finished episode leaves ``<dataset>/episodes/<id>.json``, so a rerun skips it and an interrupted
-generation resumes.
+one strategy from one random start on one building with randomised LiDAR noise and SLAM registration
+error (or, in a section's ``<kind>_clean_runs``, the simulator's own LiDAR and a perfect map), renders
+the known map every ``interval_s`` of simulated time (``image_format``: our ``render`` framing or the
+``published`` format of the public data sets), and labels every snapshot against the episode's final map
+(``training.labels``). Procedural buildings are furnished with clutter drawn per building. Images go to
+``<dataset>/<split>/<EXPLORED|NOT_EXPLORED>/`` and one row per image to ``<dataset>/manifest.csv``.
+Episodes run in parallel (joblib, ``n_jobs``) behind a tqdm bar; each finished episode leaves
+``<dataset>/episodes/<id>.json``, so a rerun skips it and an interrupted generation resumes.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from explorekit.grid import CellState
 from explorekit.hookspecs import hookimpl
 from explorekit.maps import load_map_server, reachable_area
 from explorekit.model import CLASS_NAMES
-from explorekit.render import render_grid
+from explorekit.render import published_format, render_grid
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.buildings import SPLITS, Building, buildings_of, check_splits, outside_fraction, random_start
 from training.conf_io import load_config
@@ -39,17 +40,22 @@ FOLDERS = {CLASS_NAMES[0]: "NOT_EXPLORED", CLASS_NAMES[1]: "EXPLORED"}
 MANIFEST_FIELDS = ("building", "run", "split", "strategy", "seed", "time_s", "coverage", "label",
                    "missing_fraction", "largest_cluster", "branch", "path")
 STRATEGIES = ("nf", "ig", "ig_star")
+IMAGE_FORMATS = ("render", "published")
+# realism keys drawn per episode for the simulator's SLAM error (simulator.slam.<key>), and per building for clutter.
+SLAM_KEYS = {"slam_sigma_xy_m": "sigma_xy_m", "slam_sigma_theta_deg": "sigma_theta_deg"}
+CLUTTER_KEY = "clutter_per_100m2"
 
 
 @dataclass(frozen=True)
 class Episode:
-    """One episode to run: building, run index, strategy, seed and the sensor noise drawn for it."""
+    """One episode to run: building, run index, strategy, seed, and the sensor noise and SLAM error drawn for it."""
 
     building: Building
     run: int
     strategy: str
     seed: int
     lidar: dict[str, float]
+    slam: dict[str, float]
 
     @property
     def episode_id(self) -> str:
@@ -57,11 +63,17 @@ class Episode:
 
 
 class SnapshotRecorder:
-    """Observer that renders the known map every ``interval_s`` simulated seconds and keeps its free mask."""
+    """Observer that renders the known map every ``interval_s`` simulated seconds and keeps its free mask.
 
-    def __init__(self, interval_s: float, size: int, margin_m: float, interpolation: str, reachable: np.ndarray) -> None:
+    ``image_format`` ``render`` frames the known cells (``render_grid`` with ``margin_m`` and
+    ``interpolation``); ``published`` writes the whole grid in the published format (``published_format``).
+    """
+
+    def __init__(self, interval_s: float, size: int, margin_m: float, interpolation: str, reachable: np.ndarray,
+                 image_format: str = "render") -> None:
         self.interval_s = interval_s
         self.size, self.margin_m, self.interpolation = size, margin_m, interpolation
+        self.image_format = image_format
         self.reachable = reachable
         self.total = max(1, int(reachable.sum()))
         self.next_time = 0.0
@@ -72,7 +84,10 @@ class SnapshotRecorder:
         """Render ``known`` now and keep its free mask (packed) with the time and coverage."""
         free = known.data == CellState.FREE
         coverage = float(np.count_nonzero(free & self.reachable)) / self.total
-        image = render_grid(known, self.size, self.margin_m, self.interpolation).image  # type: ignore[arg-type]
+        if self.image_format == "published":
+            image = published_format(known, self.size)
+        else:
+            image = render_grid(known, self.size, self.margin_m, self.interpolation).image  # type: ignore[arg-type]
         packed = zlib.compress(np.packbits(free).tobytes(), 1)
         self.snapshots.append((time_s, coverage, image, packed))
 
@@ -94,10 +109,11 @@ def _run_count(section: dict[str, Any], split: str, key: str, required: bool) ->
 def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
     """Every episode of the configured data set, in a fixed order (strategy, seed and noise from the run index).
 
-    A section's ``<kind>_runs`` episodes per building draw their LiDAR noise from ``realism``; its
-    ``<kind>_clean_runs`` further episodes run the simulator's own LiDAR (``conf/simulator``), the
-    sensor of ``explorekit run``, whose cleaner maps the classifier has to judge in experiments.
-    Clean runs come after the noisy ones, so adding them leaves every existing episode as it was.
+    A section's ``<kind>_runs`` episodes per building draw their LiDAR noise and then their SLAM error
+    from ``realism``; its ``<kind>_clean_runs`` further episodes run the simulator's own LiDAR and map
+    (``conf/simulator``), the sensor of ``explorekit run``, whose cleaner maps the classifier has to judge
+    in experiments. Clean runs come after the noisy ones, so adding them leaves every existing episode as
+    it was; the SLAM error is drawn after the seed, so it leaves every episode's noise and seed as they were.
     """
     splits = cfg["splits"]
     check_splits({name: list(section.get("kth", [])) for name, section in splits.items()})
@@ -122,8 +138,29 @@ def plan_episodes(cfg: dict[str, Any]) -> list[Episode]:
                     "range_m": round(float(rng.uniform(*realism["range_m"])), 2),
                 }
                 strategy = strategies[(run + zlib.crc32(building.building_id.encode())) % len(strategies)]
-                episodes.append(Episode(building, run, strategy, int(rng.integers(0, 2**31 - 1)), lidar))
+                seed = int(rng.integers(0, 2**31 - 1))
+                slam = {} if run >= runs else _draw_slam(realism, rng)
+                episodes.append(Episode(building, run, strategy, seed, lidar, slam))
     return episodes
+
+
+def _draw_slam(realism: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
+    """An episode's SLAM error (``simulator.slam`` keys), uniform in the ``realism`` ranges; {} when they are all [0, 0]."""
+    if all(float(realism[key][1]) == 0.0 for key in SLAM_KEYS):
+        return {}
+    return {name: round(float(rng.uniform(*realism[key])), 4) for key, name in SLAM_KEYS.items()}
+
+
+def procedural_options(cfg: dict[str, Any], building: Building) -> dict[str, Any]:
+    """The options a building is generated with: the config's ``procedural`` section plus, for a procedural
+    building, its clutter, drawn uniformly in ``realism.clutter_per_100m2`` from the building's id (so every
+    run of a building meets the same furniture)."""
+    options = dict(cfg["procedural"])
+    low, high = (float(v) for v in cfg["realism"][CLUTTER_KEY])
+    if building.kind == "procedural" and high > 0:
+        rng = np.random.default_rng([zlib.crc32(building.building_id.encode()), 2])
+        options[CLUTTER_KEY] = round(float(rng.uniform(low, high)), 2)
+    return options
 
 
 def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[str, Any]]:
@@ -135,7 +172,8 @@ def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[s
     if marker.exists():
         return json.loads(marker.read_text())["rows"]
     building = episode.building
-    yaml_path = building.materialise(dataset / "maps", dict(cfg["procedural"]))
+    options = procedural_options(cfg, building)
+    yaml_path = building.materialise(dataset / "maps", options)
     gt = load_map_server(yaml_path, building.building_id)
     radius = float(cfg["robot_radius_m"])
     start = random_start(gt, radius, np.random.default_rng(episode.seed))
@@ -145,9 +183,10 @@ def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[s
         f"seed={episode.seed}", "runner.progress=false", f"simulator.robot_radius_m={radius}",
         f"simulator.max_time_s={cfg['max_time_s']}",
         *[f"simulator.lidar.{key}={value}" for key, value in episode.lidar.items()],
+        *[f"simulator.slam.{key}={value}" for key, value in episode.slam.items()],
     ]
     recorder = SnapshotRecorder(float(cfg["interval_s"]), int(cfg["image_size"]), float(cfg["margin_m"]),
-                                str(cfg["interpolation"]), reachable_area(gt, start, radius))
+                                str(cfg["interpolation"]), reachable_area(gt, start, radius), str(cfg["image_format"]))
     work = dataset / "episodes" / episode.episode_id
     result = run_episode(compose(overrides), work, observers=(recorder,))
     if result.status == "failed":
@@ -158,7 +197,8 @@ def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[s
     rule = rule_from_mapping(dict(cfg["labels"]))
     rows = _write_snapshots(episode, recorder, final, rule, dataset)
     marker.write_text(json.dumps({"episode": asdict(episode), "status": result.status, "sim_time_s": result.sim_time_s,
-                                  "label_rule": rule.version, "rows": rows}))
+                                  "clutter_per_100m2": options.get(CLUTTER_KEY, 0.0), "label_rule": rule.version,
+                                  "rows": rows}))
     return rows
 
 
@@ -239,6 +279,12 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("min_final_coverage", cfg["min_final_coverage"], low=0.0, high=1.0)
     check_range("max_outside_fraction", cfg["max_outside_fraction"], low=0.0, high=1.0)
     check_choice("interpolation", cfg["interpolation"], ("nearest", "area"))
+    check_choice("image_format", cfg["image_format"], IMAGE_FORMATS)
+    for key, high in (("slam_sigma_xy_m", 1.0), ("slam_sigma_theta_deg", 10.0), (CLUTTER_KEY, 20.0)):
+        if key not in cfg["realism"]:
+            raise ConfigError(f"realism.{key} is missing: give a [low, high] range ([0.0, 0.0] for none)")
+        for end in cfg["realism"][key]:
+            check_range(f"realism.{key}", end, low=0.0, high=high)
     for key, pair in cfg["realism"].items():
         if key != "beams" and (len(pair) != 2 or pair[0] > pair[1]):
             raise ConfigError(f"realism.{key}={pair!r} must be a [low, high] pair with low ≤ high")

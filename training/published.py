@@ -15,6 +15,8 @@ image is copied.
   comparable with the published classifier's on the same images.
 - ``coverage`` is the snapshot's time over its run's last time, the order ``late_weight`` needs; the
   collection records no true coverage.
+- ``saliency`` is the published classifier's Grad-CAM heat of the map (``saliency/<name>``), which
+  ``training.train saliency_weight`` can distil into our CAM.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 from explorekit.render import read_map_image, snap_levels
 from training.data import DatasetError
 
-FIELDS = ("path", "split", "label", "building", "run", "time_s", "coverage", "published_prediction", "source")
+FIELDS = ("path", "split", "label", "building", "run", "time_s", "coverage", "published_prediction", "saliency", "source")
 REQUIRED = ("file", "environment", "run", "time", "label")
 
 
@@ -75,8 +77,15 @@ def build_rows(source: Path, rows: list[dict[str, str]], val_fraction: float, mi
             out.append({"path": f"images/{row['file']}", "split": split,
                         "label": row["label"], "building": environment, "run": run, "time_s": row["time"],
                         "coverage": f"{float(row['time']) / last_time:.4f}",
-                        "published_prediction": row.get("published_prediction", ""), "source": "published_kth_mit"})
+                        "published_prediction": row.get("published_prediction", ""),
+                        "saliency": _saliency_path(source, row["file"]), "source": "published_kth_mit"})
     return out
+
+
+def _saliency_path(source: Path, file: str) -> str:
+    """The published Grad-CAM heat of a map (``saliency/<name>``) relative to the data set, or '' when absent."""
+    name = Path(file).name
+    return f"images/saliency/{name}" if (source / "saliency" / name).is_file() else ""
 
 
 def write_dataset(source: Path, out: Path, val_fraction: float = 0.15, min_change: float = 0.001) -> list[dict[str, str]]:

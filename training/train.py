@@ -38,6 +38,7 @@ from explorekit.model import (
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.conf_io import load_config
 from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
+from training.distill import class_activation, distillation_loss
 from training.labels import rule_from_mapping
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
 from training.operating_point import fold_margin, lowest_threshold
@@ -66,6 +67,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "episode", "none"))
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
+    check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_choice("downscale", cfg["downscale"], ("area", "walls", "levels"))
     check_choice("output_stride", cfg["output_stride"], OUTPUT_STRIDES)
@@ -192,8 +194,12 @@ def train(cfg: dict[str, Any]) -> Path | None:
     interpolation = str(cfg["downscale"])
     keep_walls, levels = interpolation in ("walls", "levels"), interpolation == "levels"
     margin_fraction = float(cfg["margin_fraction"])
+    saliency_weight = float(cfg["saliency_weight"])
+    if saliency_weight > 0 and not any(r.get("saliency") for r in rows if r["split"] == "train"):
+        raise DatasetError(f"saliency_weight={saliency_weight} needs reference heat maps, but no train row of {dataset / 'manifest.csv'} "
+                           "names one (column 'saliency', as training.published writes); set saliency_weight=0")
     splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), interpolation, margin_fraction,
-                               int(cfg["load_workers"]))
+                               int(cfg["load_workers"]), heat=saliency_weight > 0 and name == "train")
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
@@ -236,12 +242,17 @@ def train(cfg: dict[str, Any]) -> Path | None:
         for step in bar:
             step_rng = np.random.default_rng([int(cfg["seed"]), global_step])
             idx = sampler.batch(batch, step_rng) if sampler else np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
-            images = augment(train_split.images[idx], step_rng,
-                             float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]), keep_walls, levels)
+            augmented = augment(train_split.images[idx], step_rng, float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]),
+                                keep_walls, levels, None if train_split.heat is None else train_split.heat[idx])
+            images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
             targets = torch.from_numpy(train_split.labels[idx]).to(device)
             with autocast(cfg, device):
-                logits = model(preprocess_batch(classifier, images, device).contiguous(memory_format=torch.channels_last))
+                features = model.features(preprocess_batch(classifier, images, device).contiguous(memory_format=torch.channels_last))
+                logits = model.classifier(torch.flatten(model.avgpool(features), 1))
             loss = criterion(logits.float(), targets)
+            if heat is not None:
+                cam = class_activation(features, model.classifier[-1].weight)
+                loss = loss + saliency_weight * distillation_loss(cam, heat, targets)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             optimizer.step()

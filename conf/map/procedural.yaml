@@ -20,6 +20,8 @@ cross_corridor_probability: 0.5
 extra_door_probability: 0.25
 window_probability: 0.15
 max_rotation_deg: 0.0
+# Furniture per 100 m² of room (rectangles and discs of 0.2–1.2 m, away from doors); 0 is an empty building.
+clutter_per_100m2: 0.0
 start: null
 # min_reachable_m2: the least free area (m²) reachable from the start; a smaller one is a start-pose error.
 min_reachable_m2: 10.0

@@ -13,3 +13,8 @@ lidar:
   noise_sigma_m: 0.01
   dropout: 0.0
   random_phase: true
+# Registration error of the robot's map (PseudoSLAM): each scan is written from the true pose moved by
+# N(0, sigma_xy_m) in x and y and turned by N(0, sigma_theta_deg); 0 and 0 is a perfect map.
+slam:
+  sigma_xy_m: 0.0
+  sigma_theta_deg: 0.0

@@ -5,6 +5,8 @@ The robot follows the planned path at a constant speed and turns at a constant r
 its known grid. Simulated time is travel time plus turning time, so it is proportional to distance
 as in the paper. Unknown cells of the ground truth are outside the world: the robot keeps its
 radius away from them as from walls, and a beam that reaches one ends there without a return.
+With ``slam`` errors each scan is written into the known grid from a pose off the true one, so the
+map has the doubled, ragged walls of a SLAM map while the robot still moves in the true world.
 """
 
 from __future__ import annotations
@@ -20,8 +22,34 @@ from explorekit.cell_queries import any_bordering, any_in_state
 from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
 from explorekit.maps import GroundTruthMap, StartPoseError, traversable_mask
 from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
-from explorekit.sensing import LidarConfig, beam_stops, scan_into
+from explorekit.sensing import LidarConfig, beam_stops, new_evidence, scan_into
 from explorekit.validation import check_range
+
+
+@dataclass
+class SlamConfig:
+    """The registration error of the robot's map (as PseudoSLAM models it): every scan is written into the
+    known grid from the true pose moved by N(0, ``sigma_xy_m``) in x and in y and turned by
+    N(0, ``sigma_theta_deg``), drawn per scan; the robot moves and senses with its true pose.
+    Both 0 (the default) is a perfectly registered map.
+    """
+
+    sigma_xy_m: float = 0.0
+    sigma_theta_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_range("simulator.slam.sigma_xy_m", self.sigma_xy_m, low=0.0, high=1.0)
+        check_range("simulator.slam.sigma_theta_deg", self.sigma_theta_deg, low=0.0, high=10.0)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether scans are misregistered at all."""
+        return self.sigma_xy_m > 0.0 or self.sigma_theta_deg > 0.0
+
+    @property
+    def sigma(self) -> tuple[float, float]:
+        """(σ_xy in metres, σ_θ in radians), as ``scan_into`` takes it."""
+        return self.sigma_xy_m, math.radians(self.sigma_theta_deg)
 
 
 @dataclass
@@ -29,6 +57,7 @@ class Grid2DConfig:
     """Robot and sensor parameters of the embedded simulator."""
 
     lidar: LidarConfig = field(default_factory=LidarConfig)
+    slam: SlamConfig = field(default_factory=SlamConfig)
     robot_radius_m: float = 0.2
     speed_mps: float = 0.5
     turn_rate_dps: float = 90.0
@@ -38,6 +67,8 @@ class Grid2DConfig:
     def __post_init__(self) -> None:
         if isinstance(self.lidar, dict):
             self.lidar = LidarConfig(**self.lidar)
+        if isinstance(self.slam, dict):
+            self.slam = SlamConfig(**self.slam)
         check_range("simulator.robot_radius_m", self.robot_radius_m, low=0.0)
         check_range("simulator.speed_mps", self.speed_mps, low=0.0, low_open=True)
         check_range("simulator.turn_rate_dps", self.turn_rate_dps, low=0.0, low_open=True)
@@ -60,7 +91,9 @@ class Grid2DSimulator:
     a cell, and a real robot would stop there rather than squeeze in and get stuck. The runner plans
     only through cells where the robot fits in its own map, which are cells where it fits in the
     ground truth (``maps.traversable_mask``); the check guards the paths that leave a spot through the
-    robot's footprint and any path planned otherwise.
+    robot's footprint and any path planned otherwise. With a ``slam`` error that no longer holds: the
+    map's walls are off by the registration error, so the check also stops paths that graze a wall of
+    the world, and the robot scans again where it stands before the runner plans anew.
     """
 
     name: ClassVar[str] = "grid2d"
@@ -74,6 +107,7 @@ class Grid2DSimulator:
         self._stops = beam_stops(ground_truth.grid)
         self._fits = traversable_mask(ground_truth.grid, config.robot_radius_m)
         self._known = unknown_like(ground_truth.grid)
+        self._evidence: np.ndarray | None = None
         self._pose = Pose2D(0.0, 0.0, 0.0)
         self._time = 0.0
         self._distance = 0.0
@@ -95,6 +129,7 @@ class Grid2DSimulator:
                                  f"robot of radius {self.robot_radius_m} m does not fit on map {self.ground_truth.map_id!r}")
         self._rng = np.random.default_rng(seed)
         self._known = unknown_like(self.ground_truth.grid)
+        self._evidence = new_evidence(self.ground_truth.grid.shape) if self.config.slam.enabled else None
         self._pose = start
         self._time = 0.0
         self._distance = 0.0
@@ -106,7 +141,7 @@ class Grid2DSimulator:
         grid = self._known
         row, col = grid.world_to_continuous(self._pose.x, self._pose.y)
         _, top, bottom, left, right = scan_into(grid.data, self._stops, (row, col), self._pose.theta, self.lidar,
-                                                grid.resolution_m, self._rng)
+                                                grid.resolution_m, self._rng, self.config.slam.sigma, self._evidence)
         window = (slice(top, bottom), slice(left, right))
         if self._on_scan is not None:
             self._on_scan(ScanEvent(self._time, self._distance, self._pose, grid, window))
@@ -138,7 +173,9 @@ class Grid2DSimulator:
         last = len(path) - 1
         for i in range(1, len(path)):
             if not fits[i]:
-                if since_scan > 0.0:
+                # A misregistered map changes with every scan: scanning again where the world stops the
+                # robot gives its map a chance to show the wall that the planner did not see.
+                if since_scan > 0.0 or self.config.slam.enabled:
                     self._scan()
                 info["blocked"] = True
                 break

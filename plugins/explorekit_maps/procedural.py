@@ -12,7 +12,9 @@ on the boundaries between different ids and around the building:
    is reachable, plus some extra doors that make loops;
 5. walls 1–3 cells thick, like the KTH plans; exterior windows are dashed one-cell walls, which let
    LiDAR beams out (the radial streaks of real maps) but not the robot;
-6. an optional rotation of the whole plan, so that walls are not always axis-aligned.
+6. optional clutter in the rooms and halls (desks, cabinets, pillars: rectangles and discs of 0.2–1.2 m),
+   kept away from the doors and leaving every space connected;
+7. an optional rotation of the whole plan, so that walls are not always axis-aligned.
 
 Everything outside the building is free, as in the KTH plans; it is unreachable from inside.
 Every choice comes from ``numpy.random.default_rng(seed)``, so a seed is a building.
@@ -33,6 +35,13 @@ from explorekit.maps import GroundTruthMap, save_map_server
 from explorekit.validation import ConfigError, check_range
 
 OUTSIDE = 0
+# Clutter (furniture): piece sides or disc diameters in metres; the clearance (m) that the space must keep
+# connected around the pieces (passages at least as wide as the narrowest door); the distance (m) a piece
+# keeps from every door; the random poses tried per piece.
+CLUTTER_SIZE_M = (0.2, 1.2)
+CLUTTER_PASSAGE_M = 0.45
+CLUTTER_DOOR_KEEP_OUT_M = 1.0
+CLUTTER_TRIES = 12
 _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=np.uint8)
 
 
@@ -59,6 +68,7 @@ class ProceduralConfig:
     extra_door_probability: float = 0.25
     window_probability: float = 0.15
     max_rotation_deg: float = 0.0
+    clutter_per_100m2: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("map.seed", self.seed, low=0, integer=True)
@@ -80,6 +90,7 @@ class ProceduralConfig:
                     "extra_door_probability", "window_probability"):
             check_range(f"map.{key}", getattr(self, key), low=0.0, high=1.0)
         check_range("map.max_rotation_deg", self.max_rotation_deg, low=0.0, high=180.0)
+        check_range("map.clutter_per_100m2", self.clutter_per_100m2, low=0.0, high=20.0)
         if self.min_side_m < 2 * self.room_min_m + self.corridor_max_m:
             raise ConfigError(
                 f"map.min_side_m={self.min_side_m} is too small for two rooms and a corridor: "
@@ -266,8 +277,8 @@ def _doors(plan: _Plan, cfg: ProceduralConfig, rng: np.random.Generator, wall: i
     return doors
 
 
-def _walls(plan: _Plan, cfg: ProceduralConfig, rng: np.random.Generator) -> tuple[np.ndarray, int]:
-    """The wall mask (True = wall) with doors and windows cut in, and the interior wall thickness."""
+def _walls(plan: _Plan, cfg: ProceduralConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The wall mask (True = wall) with doors and windows cut in, and the mask of the door openings."""
     labels = plan.labels
     inner = int(rng.integers(cfg.wall_cells_min, cfg.wall_cells_max + 1))
     outer = int(rng.integers(inner, cfg.wall_cells_max + 1))
@@ -281,15 +292,18 @@ def _walls(plan: _Plan, cfg: ProceduralConfig, rng: np.random.Generator) -> tupl
     inside = (labels != OUTSIDE).astype(np.uint8)
     shell = cv2.dilate(exterior, np.ones((outer, outer), np.uint8)) & inside
     walls = (cv2.dilate(interior, np.ones((inner, inner), np.uint8)) & inside) | shell
+    doors = np.zeros_like(walls)
     for door in _doors(plan, cfg, rng, max(inner, outer)):
         mask = np.zeros_like(walls)
         mask[door[:, 0], door[:, 1]] = 1
-        walls[cv2.dilate(mask, _CROSS, iterations=outer + 1) > 0] = 0
+        opening = cv2.dilate(mask, _CROSS, iterations=outer + 1) > 0
+        walls[opening] = 0
+        doors[opening] = 1
     walls |= shell  # a door next to the shell must not open it
     for (a, b), cells in sides.items():
         if OUTSIDE in (a, b) and rng.random() < cfg.window_probability:
             _window(walls, cells, outer, rng, int(round(0.6 / cfg.resolution_m)))
-    return walls.astype(bool), inner
+    return walls.astype(bool), (doors > 0) & ~walls.astype(bool)
 
 
 def _window(walls: np.ndarray, cells: np.ndarray, thickness: int, rng: np.random.Generator, length: int) -> None:
@@ -319,6 +333,75 @@ def _pillars(walls: np.ndarray, halls: list[tuple[int, int, int, int]], cfg: Pro
                 walls[r : r + side, c : c + side] = True
 
 
+def _clutter(walls: np.ndarray, plan: _Plan, doors: np.ndarray, cfg: ProceduralConfig) -> None:
+    """Furniture in the rooms and halls: rectangles and discs of ``CLUTTER_SIZE_M``, Poisson(``clutter_per_100m2``)
+    per 100 m² of each space, standing free or against a wall, drawn into ``walls``.
+
+    A piece stays ``CLUTTER_DOOR_KEEP_OUT_M`` from every door and is kept only if the space's cells with
+    ``CLUTTER_PASSAGE_M`` of clearance stay one connected region, so the robot can still go round it
+    everywhere. It draws from its own generator (the seed's second stream), so a building with clutter
+    is the same building as without, furnished.
+    """
+    rng = np.random.default_rng([cfg.seed, 1])
+    cell = cfg.resolution_m
+    away_from_doors = cv2.distanceTransform((~doors).astype(np.uint8), cv2.DIST_L2, 3) * cell >= CLUTTER_DOOR_KEEP_OUT_M
+    for label in sorted(plan.spaces):
+        if plan.spaces[label].kind == "corridor":
+            continue
+        rows, cols = np.nonzero(plan.labels == label)
+        window = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+        space = (plan.labels[window] == label) & ~walls[window]
+        expected = cfg.clutter_per_100m2 * np.count_nonzero(space) * cell * cell / 100.0
+        for _ in range(int(rng.poisson(expected))):
+            _place_piece(walls[window], space, away_from_doors[window], cell, rng)
+
+
+def _place_piece(walls: np.ndarray, space: np.ndarray, allowed: np.ndarray, cell: float, rng: np.random.Generator) -> None:
+    """Try ``CLUTTER_TRIES`` random poses of one random piece in ``space`` (a window of the plan) and draw the
+    first that fits into ``walls``: inside the space, on ``allowed`` cells, leaving the space connected."""
+    low, high = (max(1, int(round(size / cell))) for size in CLUTTER_SIZE_M)
+    height, width = int(rng.integers(low, high + 1)), int(rng.integers(low, high + 1))
+    disc = rng.random() < 0.4
+    if disc:
+        width = height
+    piece = np.ones((height, width), dtype=bool)
+    if disc:
+        yy, xx = np.mgrid[:height, :width] + 0.5
+        piece = (yy - height / 2) ** 2 + (xx - width / 2) ** 2 <= (height / 2) ** 2
+    rows, cols = np.nonzero(space)
+    if rows.max() - rows.min() + 1 < height or cols.max() - cols.min() + 1 < width:
+        return
+    for _ in range(CLUTTER_TRIES):
+        r = int(rng.integers(rows.min(), rows.max() - height + 2))
+        c = int(rng.integers(cols.min(), cols.max() - width + 2))
+        if rng.random() < 0.5:  # against a wall: slide to the nearest side of the space
+            r, c = _against_wall(space, r, c, height, width)
+        target = (slice(r, r + height), slice(c, c + width))
+        if space[target].shape != piece.shape or not (space[target][piece].all() and allowed[target][piece].all()):
+            continue
+        before = _passages(space & ~walls, cell)
+        trial = walls.copy()
+        trial[target] |= piece
+        if _passages(space & ~trial, cell) <= before:
+            walls[target] |= piece
+            return
+
+
+def _against_wall(space: np.ndarray, r: int, c: int, height: int, width: int) -> tuple[int, int]:
+    """The pose (r, c) of a ``height`` × ``width`` piece moved straight to the nearest edge of ``space``."""
+    rows, cols = np.nonzero(space)
+    moves = [(rows.min() - r, 0), (rows.max() - height + 1 - r, 0), (0, cols.min() - c), (0, cols.max() - width + 1 - c)]
+    dr, dc = min(moves, key=lambda m: abs(m[0]) + abs(m[1]))
+    return r + dr, c + dc
+
+
+def _passages(free: np.ndarray, cell: float) -> int:
+    """How many separate regions the cells of ``free`` with ``CLUTTER_PASSAGE_M`` of clearance form."""
+    clearance = cv2.distanceTransform(np.pad(free, 1).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+    count, _ = cv2.connectedComponents((clearance * cell > CLUTTER_PASSAGE_M).astype(np.uint8), connectivity=8)
+    return count - 1
+
+
 def rotate_map(gt: GroundTruthMap, degrees: float, map_id: str | None = None) -> GroundTruthMap:
     """``gt`` turned by ``degrees`` about its centre on a canvas that holds it whole (new space is free, outside every room)."""
     occupied, rooms = _rotate(gt.grid.occupied, gt.rooms if gt.rooms is not None else np.ones(gt.grid.shape, np.int32), degrees)
@@ -346,8 +429,10 @@ def generate_plan(cfg: ProceduralConfig) -> GroundTruthMap:
     plan, halls = _layout(cfg, rng)
     if rng.random() < 0.5:
         halls = []
-    walls, _ = _walls(plan, cfg, rng)
+    walls, doors = _walls(plan, cfg, rng)
     _pillars(walls, halls, cfg, rng)
+    if cfg.clutter_per_100m2 > 0:
+        _clutter(walls, plan, doors, cfg)
     labels = plan.labels
     if cfg.max_rotation_deg > 0:
         walls, labels = _rotate(walls, labels, float(rng.uniform(-cfg.max_rotation_deg, cfg.max_rotation_deg)))

@@ -1,5 +1,6 @@
 # Dataset generation: python -m training.generate [key=value ...]
-# The shipped data set: this file as it is (see training/MODEL_CARD.md).
+# The shipped data set: this file as it is (see training/MODEL_CARD.md), with realism.slam_* and
+# realism.clutter_per_100m2 at [0.0, 0.0] (it was generated before they existed).
 dataset_dir: datasets/termination
 n_jobs: 2
 progress: true
@@ -7,6 +8,7 @@ interval_s: 25.0          # simulated seconds between snapshots
 image_size: 500           # rendered snapshot side (px), the published convention
 margin_m: 10.0            # render crop margin around the known cells
 interpolation: area       # area keeps thin walls when the crop is larger than the image
+image_format: render      # render: the known cells framed (margin_m, interpolation); published: the whole map in the published format
 robot_radius_m: 0.2
 max_time_s: 6000.0        # safety limit of simulated time per episode (a truncated run is labelled against its own end)
 min_final_coverage: 0.85  # episodes that end with less of their reachable area known are left out
@@ -24,6 +26,9 @@ realism:                  # per-episode sensor noise, drawn uniformly (beams: on
   dropout: [0.0, 0.15]
   beams: [180, 360, 720]
   range_m: [6.0, 12.0]
+  slam_sigma_xy_m: [0.0, 0.03]      # per-episode scan registration error (simulator.slam); [0, 0]: a perfect map
+  slam_sigma_theta_deg: [0.0, 0.3]
+  clutter_per_100m2: [0.0, 12.0]    # furniture of each procedural building (map.clutter_per_100m2), drawn per building
 procedural:               # options of the procedural map source (conf/map/procedural.yaml)
   min_side_m: 20.0
   max_side_m: 45.0

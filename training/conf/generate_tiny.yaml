@@ -9,6 +9,10 @@ interval_s: 60.0
 image_size: 64
 rotated_fraction: 0.0
 strategies: [nf]
+realism:                  # no SLAM error and no clutter: the tiny data set of the tests
+  slam_sigma_xy_m: [0.0, 0.0]
+  slam_sigma_theta_deg: [0.0, 0.0]
+  clutter_per_100m2: [0.0, 0.0]
 procedural:
   min_side_m: 20.0
   max_side_m: 22.0

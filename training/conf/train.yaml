@@ -20,6 +20,7 @@ max_val_false_explored: 0.01  # operating point: the lowest P(explored) threshol
 patience: 3                # early stopping on validation loss
 balance: class_weights     # class_weights (loss weights) | episode (each episode shows both labels equally often, training.sampling) | none
 late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
+saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
