@@ -21,7 +21,6 @@ from explorekit.maps import DEFAULT_MIN_REACHABLE_M2
 from explorekit.plugins import Registry
 from explorekit.validation import ConfigError, check_choice, check_range
 
-ALWAYS_ON_CRITERIA: tuple[str, ...] = ("frontiers_exhausted", "time_budget")
 # Keys of the map section that every map source shares; the engine reads them, not the source's Config.
 ENGINE_MAP_KEYS: tuple[str, ...] = ("start", "min_reachable_m2")
 
@@ -190,9 +189,9 @@ def resolve(cfg: DictConfig | dict[str, Any], registry: Registry) -> RunSpec:
     for key, section in termination.items():
         criteria.append(_select(registry, "termination", section, f"termination.{key}"))
     present = {c.name for c in criteria}
-    for name in ALWAYS_ON_CRITERIA:
-        if name not in present:
-            cls = registry.get("termination", name)
+    for name in registry.names("termination"):
+        cls = registry.get("termination", name)
+        if getattr(cls, "always_on", False) and name not in present:
             criteria.append(Selection(name, cls, cls.Config()))
     return RunSpec(
         seed=int(raw.get("seed", 0)),

@@ -173,12 +173,29 @@ class SaliencyProvider(Protocol):
 class TerminationCriterion(Protocol):
     """Says whether exploration may end. Built as ``cls(config)``; ``config.mode`` is stop or record.
 
-    A criterion that scores maps may expose ``last_probability`` (float or None), its score of the
-    last map checked; the runner records it per decision (``DecisionRecord.termination_scores``).
+    A criterion class with ``always_on = True`` runs in every episode, whether the config lists it or
+    not (``frontiers_exhausted`` and ``time_budget``: every run ends). A criterion that also scores
+    the maps it checks implements ``ScoringCriterion``.
     """
 
     name: ClassVar[str]
     Config: ClassVar[type]
+
+    def check(self, state: DecisionState) -> bool: ...
+
+
+@runtime_checkable
+class ScoringCriterion(Protocol):
+    """A termination criterion that scores each map it checks, such as ``cnn``'s P(explored).
+
+    ``last_score`` is its score of the last map it evaluated (``None`` before the first). The runner
+    records it at every decision (``DecisionRecord.termination_scores``) and takes T̄, the learned
+    termination time of the paper, as the earliest time a scoring criterion's ``check`` was True.
+    """
+
+    name: ClassVar[str]
+    Config: ClassVar[type]
+    last_score: float | None
 
     def check(self, state: DecisionState) -> bool: ...
 

@@ -47,30 +47,30 @@ from explorekit.comparison import (
 )
 from explorekit.results import RESULT_FILE
 from explorekit.saliency_stats import DEFAULT_BEFORE_COVERAGE, SUMMARY_KEYS
-from explorekit.tracking import _client, _retry, resolve_tracking_uri
+from explorekit.tracking import resolve_tracking_uri, tracking_client, with_retries
 
 HEADERS = {"T_bar": "T̄"}
 
 
 def load_runs(uri: str, experiment: str, sweep_id: str | None = None) -> list[RunRow]:
     """Every episode run of ``experiment`` (optionally one sweep), with its A_x, T̄ and coverage curve."""
-    client = _client(uri)
-    found = _retry(lambda: client.get_experiment_by_name(experiment))
+    client = tracking_client(uri)
+    found = with_retries(lambda: client.get_experiment_by_name(experiment))
     if found is None:
-        names = sorted(e.name for e in _retry(lambda: client.search_experiments()))
+        names = sorted(e.name for e in with_retries(lambda: client.search_experiments()))
         raise ReportError(f"no MLflow experiment named {experiment!r} at {uri}; experiments there: {', '.join(names) or '(none)'}")
-    runs = [r for r in _retry(lambda: client.search_runs([found.experiment_id], max_results=50000))
+    runs = [r for r in with_retries(lambda: client.search_runs([found.experiment_id], max_results=50000))
             if r.data.tags.get("report") != "true"]
     if sweep_id is not None:
         runs = [r for r in runs if r.data.tags.get("sweep_id") == sweep_id]
         if not runs:
-            sweeps = sorted({r.data.tags.get("sweep_id", "") for r in _retry(lambda: client.search_runs([found.experiment_id]))} - {""})
+            sweeps = sorted({r.data.tags.get("sweep_id", "") for r in with_retries(lambda: client.search_runs([found.experiment_id]))} - {""})
             raise ReportError(f"sweep {sweep_id!r} has no runs in experiment {experiment!r}; sweeps there: {', '.join(sweeps) or '(none)'}")
     rows = []
     for run in runs:
         tags, params, metrics = run.data.tags, run.data.params, run.data.metrics
         label = tags.get("label") or label_for(params.get("strategy.name", "?"), float(params.get("beta", 0) or 0))
-        history = _retry(lambda rid=run.info.run_id: client.get_metric_history(rid, "coverage"))
+        history = with_retries(lambda rid=run.info.run_id: client.get_metric_history(rid, "coverage"))
         rows.append(RunRow(
             run_id=run.info.run_id,
             map_id=tags.get("map_id", "?"),
@@ -533,13 +533,13 @@ def write_report(rows: list[RunRow], out_dir: Path) -> tuple[dict[str, Path], li
 
 def log_report(uri: str, experiment: str, files: dict[str, Path], sweep_id: str | None) -> str:
     """A parent "report" run holding the report files as artifacts."""
-    client = _client(uri)
-    exp = _retry(lambda: client.get_experiment_by_name(experiment))
-    run = _retry(lambda: client.create_run(exp.experiment_id, run_name="report",
+    client = tracking_client(uri)
+    exp = with_retries(lambda: client.get_experiment_by_name(experiment))
+    run = with_retries(lambda: client.create_run(exp.experiment_id, run_name="report",
                                            tags={"report": "true", "sweep_id": sweep_id or "", "mlflow.runName": "report"}))
     for path in files.values():
-        _retry(lambda p=path: client.log_artifact(run.info.run_id, str(p), artifact_path="report"))
-    _retry(lambda: client.set_terminated(run.info.run_id))
+        with_retries(lambda p=path: client.log_artifact(run.info.run_id, str(p), artifact_path="report"))
+    with_retries(lambda: client.set_terminated(run.info.run_id))
     return run.info.run_id
 
 

@@ -28,8 +28,8 @@ SCHEMA_VERSION = 1
 class DecisionRecord:
     """One decision: when it was taken, what was chosen and the terms of its utility.
 
-    ``termination_scores`` holds, per criterion that scores maps (``last_probability``, like ``cnn``'s
-    P(explored)), its score of the map this decision was taken on: the trace behind T̄.
+    ``termination_scores`` holds, per criterion that scores maps (``protocols.ScoringCriterion``, like
+    ``cnn``'s P(explored)), its score of the map this decision was taken on: the trace behind T̄.
     ``saliency_areas``, ``saliency_area_fractions`` and ``saliency_all_zero`` describe the saliency map
     the decision used (``saliency.area_structure``), ``saliency_distinct_values`` how many different
     S(f) its frontiers got; ``None`` / empty without a saliency provider.

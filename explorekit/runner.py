@@ -29,7 +29,7 @@ from explorekit.map_index import MapIndex
 from explorekit.metrics import CoverageTracker, CurveRecorder
 from explorekit.planning import distance_field, extract_path
 from explorekit.plugins import PluginError, Registry, default_registry
-from explorekit.protocols import DecisionContext, DecisionState
+from explorekit.protocols import DecisionContext, DecisionState, ScoringCriterion
 from explorekit.results import DecisionRecord, RunResult, write_result
 from explorekit.render import known_pixels
 from explorekit.saliency import SaliencyMap, area_structure
@@ -170,6 +170,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
     )
     timings: dict[str, float] = defaultdict(float)
     triggers: dict[str, float | None] = {name: None for name, _, _ in criteria}
+    scorers = [(name, criterion) for name, criterion, _ in criteria if isinstance(criterion, ScoringCriterion)]
     records: list[DecisionRecord] = []
     saliency_values: list[float] = []
     blacklist = Blacklist(gt.grid.shape, spec.frontiers.blacklist_after, spec.frontiers.blacklist_radius_m / res)
@@ -230,8 +231,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
                 if fired and mode == "stop" and status == "running":
                     status, reason = name, f"{name} triggered at {obs.time_s:.1f} s"
             timings["termination"] += time.perf_counter() - t
-            scores = {name: float(score) for name, criterion, _ in criteria
-                      if (score := getattr(criterion, "last_probability", None)) is not None}
+            scores = {name: float(criterion.last_score) for name, criterion in scorers if criterion.last_score is not None}
             if status != "running":
                 break
             ctx = DecisionContext(known, gt.grid, obs.pose, robot_cell, frontiers, distances, saliency, sim.lidar,
@@ -299,7 +299,7 @@ def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registr
         reason=reason,
         curve=curve,
         a_x=curve.a_table(),
-        t_bar=triggers.get("cnn"),
+        t_bar=min((t for name, _ in scorers if (t := triggers[name]) is not None), default=None),
         triggers=triggers,
         path_length_m=float(obs.distance_m),
         sim_time_s=float(obs.time_s),

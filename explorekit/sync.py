@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 from explorekit.results import RESULT_FILE
-from explorekit.tracking import _client, _retry, ensure_experiment, log_run_folder, resolve_tracking_uri
+from explorekit.tracking import ensure_experiment, log_run_folder, resolve_tracking_uri, tracking_client, with_retries
 
 
 def run_folders(roots: list[Path]) -> list[Path]:
@@ -27,15 +27,15 @@ def run_folders(roots: list[Path]) -> list[Path]:
 def is_logged(uri: str, experiment: str, run_dir: Path) -> bool:
     """Whether the store holds a *complete* run of ``run_dir``; incomplete ones (an upload cut off by
     the outage, still RUNNING) are deleted so that the re-upload leaves exactly one."""
-    client = _client(uri)
-    exp = _retry(lambda: client.get_experiment_by_name(experiment))
+    client = tracking_client(uri)
+    exp = with_retries(lambda: client.get_experiment_by_name(experiment))
     if exp is None:
         return False
-    runs = _retry(lambda: client.search_runs([exp.experiment_id], filter_string=f"tags.run_dir = '{run_dir}'"))
+    runs = with_retries(lambda: client.search_runs([exp.experiment_id], filter_string=f"tags.run_dir = '{run_dir}'"))
     if any(r.info.status in ("FINISHED", "FAILED") for r in runs):
         return True
     for run in runs:
-        _retry(lambda rid=run.info.run_id: client.delete_run(rid))
+        with_retries(lambda rid=run.info.run_id: client.delete_run(rid))
     return False
 
 

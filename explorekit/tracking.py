@@ -13,7 +13,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
@@ -23,6 +24,7 @@ from explorekit.results import CURVE_FILE, RESULT_FILE, RunResult, read_curve
 
 ARTIFACTS = ("result.json", "curve.csv", "decisions.jsonl", "final_map.png")
 RETRIES = 5
+T = TypeVar("T")
 
 
 def resolve_tracking_uri(uri: str | None, base_dir: Path | str) -> str:
@@ -43,13 +45,14 @@ def _artifact_root(uri: str) -> str | None:
     return None
 
 
-def _client(uri: str) -> Any:
+def tracking_client(uri: str) -> Any:
+    """An ``MlflowClient`` of the store at ``uri`` (mlflow is imported on first use)."""
     from mlflow.tracking import MlflowClient
 
     return MlflowClient(tracking_uri=uri)
 
 
-def _retry(action: Any) -> Any:
+def with_retries(action: Callable[[], T]) -> T:
     """Retry an MLflow call a few times: concurrent SQLite writers can briefly lock the database."""
     for attempt in range(RETRIES):
         try:
@@ -63,7 +66,7 @@ def _retry(action: Any) -> Any:
 
 def ensure_experiment(uri: str, name: str) -> str:
     """The id of experiment ``name`` at ``uri``, created (with an absolute artifact root) if missing."""
-    client = _client(uri)
+    client = tracking_client(uri)
 
     def get_or_create() -> str:
         found = client.get_experiment_by_name(name)
@@ -72,7 +75,7 @@ def ensure_experiment(uri: str, name: str) -> str:
         root = _artifact_root(uri)
         return client.create_experiment(name, artifact_location=f"{root}/{name}" if root else None)
 
-    return _retry(get_or_create)
+    return with_retries(get_or_create)
 
 
 @functools.cache
@@ -106,10 +109,10 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / RESULT_FILE).read_text())
     curve = read_curve(run_dir / CURVE_FILE)
-    client = _client(uri)
+    client = tracking_client(uri)
     experiment_id = ensure_experiment(uri, experiment)
     all_tags = {"run_dir": str(run_dir.resolve()), "map_id": summary["map_id"], "status": summary["status"], **(tags or {})}
-    run = _retry(lambda: client.create_run(experiment_id, tags=all_tags, run_name=f"{summary['map_id']}-seed{summary['seed']}"))
+    run = with_retries(lambda: client.create_run(experiment_id, tags=all_tags, run_name=f"{summary['map_id']}-seed{summary['seed']}"))
     run_id = run.info.run_id
     now = int(time.time() * 1000)
     per_second: dict[int, float] = {}
@@ -129,16 +132,16 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     metrics += [Metric(name, float(value), now, 0) for name, value in scalars.items()]
     params = [Param(k, v[:6000]) for k, v in flatten(summary["config"]).items()]
     for i in range(0, len(metrics), 1000):
-        _retry(lambda chunk=metrics[i : i + 1000]: client.log_batch(run_id, metrics=chunk))
+        with_retries(lambda chunk=metrics[i : i + 1000]: client.log_batch(run_id, metrics=chunk))
     for i in range(0, len(params), 100):
-        _retry(lambda chunk=params[i : i + 100]: client.log_batch(run_id, params=chunk))
-    _retry(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", summary["status"])]))
+        with_retries(lambda chunk=params[i : i + 100]: client.log_batch(run_id, params=chunk))
+    with_retries(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", summary["status"])]))
     for name in ARTIFACTS:
         if (run_dir / name).exists():
-            _retry(lambda path=run_dir / name: client.log_artifact(run_id, str(path)))
+            with_retries(lambda path=run_dir / name: client.log_artifact(run_id, str(path)))
     for extra in sorted(run_dir.glob("overlays/*.png")):
-        _retry(lambda path=extra: client.log_artifact(run_id, str(path), artifact_path="overlays"))
-    _retry(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED"))
+        with_retries(lambda path=extra: client.log_artifact(run_id, str(path), artifact_path="overlays"))
+    with_retries(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED"))
     return run_id
 
 
@@ -164,11 +167,11 @@ class MlflowObserver:
 
 def find_complete_run(uri: str, experiment: str, config_key: str) -> str | None:
     """The id of a finished, non-failed run of ``experiment`` with this config key, if there is one."""
-    client = _client(uri)
-    found = _retry(lambda: client.get_experiment_by_name(experiment))
+    client = tracking_client(uri)
+    found = with_retries(lambda: client.get_experiment_by_name(experiment))
     if found is None:
         return None
-    runs = _retry(lambda: client.search_runs(
+    runs = with_retries(lambda: client.search_runs(
         [found.experiment_id],
         filter_string=f"tags.config_key = '{config_key}' and attributes.status = 'FINISHED'",
         max_results=5,

@@ -42,13 +42,13 @@ def _criterion(checkpoint: str, **options) -> CnnTermination:
 def test_explored_when_p_reaches_the_threshold_and_first_time_is_recorded(checkpoints, known) -> None:
     explored = _criterion(checkpoints["explored"])
     assert explored.check(_state(known, decision=0, time_s=12.5))
-    assert explored.last_probability > 0.99 and explored.last_source == "network"
+    assert explored.last_score > 0.99 and explored.last_source == "network"
     assert explored.check(_state(known, decision=1, time_s=20.0))
     assert (explored.first_explored_time_s, explored.first_explored_decision) == (12.5, 0)
 
     not_explored = _criterion(checkpoints["not_explored"])
     assert not not_explored.check(_state(known))
-    assert not_explored.last_probability < 0.01 and not_explored.first_explored_time_s is None
+    assert not_explored.last_score < 0.01 and not_explored.first_explored_time_s is None
 
 
 def test_threshold_bounds(checkpoints, known) -> None:
@@ -76,16 +76,16 @@ def test_takes_p_from_the_saliency_map_of_the_same_grid_and_weights(checkpoints,
     saliency = provider.compute(known)
     criterion = _criterion(checkpoints["explored"])
     assert criterion.check(_state(known, saliency=saliency))
-    assert criterion.last_source == "saliency" and criterion.last_probability == saliency.p_explored
+    assert criterion.last_source == "saliency" and criterion.last_score == saliency.p_explored
 
     # The criterion's own pass runs the eager network, the saliency's the frozen TorchScript copy
     # (explorekit.frozen_features): the two agree to float rounding, not bit for bit.
     own = _criterion(checkpoints["explored"])
     own.check(_state(known))
     assert own.last_source == "network"
-    assert own.last_probability == pytest.approx(saliency.p_explored, abs=2e-5)
+    assert own.last_score == pytest.approx(saliency.p_explored, abs=2e-5)
     eager = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"], torchscript=False)).compute(known)
-    assert own.last_probability == pytest.approx(eager.p_explored, abs=1e-6)
+    assert own.last_score == pytest.approx(eager.p_explored, abs=1e-6)
 
 
 def test_runs_the_network_when_the_saliency_does_not_describe_this_map(checkpoints, known) -> None:

@@ -13,6 +13,7 @@ class TimeBudget:
     """Triggers once simulated time reaches ``budget_s``."""
 
     name: ClassVar[str] = "time_budget"
+    always_on: ClassVar[bool] = True
 
     @dataclass
     class Config:

@@ -50,7 +50,7 @@ class CnnTermination:
 
         self.config = config
         self.classifier: "Classifier" = get_classifier(config.checkpoint)
-        self.last_probability: float | None = None
+        self.last_score: float | None = None  # P(explored) of the last map evaluated (protocols.ScoringCriterion)
         self.last_source: str | None = None
         self.first_explored_time_s: float | None = None
         self.first_explored_decision: int | None = None
@@ -62,8 +62,8 @@ class CnnTermination:
         call, self._calls = self._calls, self._calls + 1
         if call % self.config.every_k:
             return self._verdict
-        self.last_probability, self.last_source = self._probability(state)
-        self._verdict = self.last_probability >= self.config.threshold
+        self.last_score, self.last_source = self._probability(state)
+        self._verdict = self.last_score >= self.config.threshold
         if self._verdict and self.first_explored_time_s is None:
             self.first_explored_time_s, self.first_explored_decision = state.time_s, state.decision
         return self._verdict

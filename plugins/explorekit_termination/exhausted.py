@@ -13,6 +13,7 @@ class FrontiersExhausted:
     """Triggers when the current map has no reachable, non-blacklisted frontier."""
 
     name: ClassVar[str] = "frontiers_exhausted"
+    always_on: ClassVar[bool] = True
 
     @dataclass
     class Config:
