@@ -1,4 +1,8 @@
-"""The ``explorekit`` command: ``run`` (the Hydra app) and ``plugins``."""
+"""The ``explorekit`` command: ``run`` (the Hydra app), ``plugins`` and the report, sync and classifier commands.
+
+The only place that exits: library code raises typed errors, and ``main`` and the Hydra task turn
+them into a message and an exit status (2: bad input, 1: a failed run).
+"""
 
 from __future__ import annotations
 
@@ -10,10 +14,9 @@ from omegaconf import DictConfig
 
 from explorekit.comparison import ReportError
 from explorekit.hookspecs import hookimpl
-from explorekit.maps import MapFormatError, StartPoseError
 from explorekit.plugins import PluginError, default_registry
 from explorekit.results import DecisionRecord, RunResult
-from explorekit.validation import ConfigError
+from explorekit.sync import SyncError
 
 USAGE = """usage: explorekit <command> [args]
 
@@ -35,9 +38,6 @@ commands:
                           median Pearson correlation of that heat with the published classifier's
                           on a data-set manifest's maps, with overlays
 """
-
-INPUT_ERRORS = (ConfigError, MapFormatError, StartPoseError, PluginError)
-
 
 class ProgressBar:
     """A tqdm bar of coverage (%) with simulated time, updated after every decision."""
@@ -81,30 +81,12 @@ class ProgressLines:
                 self.next += self.step
 
 
-def format_table(result: RunResult) -> str:
-    """The A_x table of one run, with path length and wall time."""
-    def cell(value: float | None) -> str:
-        return "never" if value is None else f"{value:.1f}"
-
-    heads = list(result.a_x) + ["T_bar", "path (m)", "wall (s)"]
-    values = [cell(v) for v in result.a_x.values()] + [cell(result.t_bar), f"{result.path_length_m:.1f}", f"{result.wall_time_s:.2f}"]
-    widths = [max(len(h), len(v)) for h, v in zip(heads, values)]
-    line = lambda items: "  ".join(item.rjust(w) for item, w in zip(items, widths))  # noqa: E731
-    speed = result.sim_time_s / result.wall_time_s if result.wall_time_s > 0 else float("inf")
-    return "\n".join([
-        f"map {result.map_id}  seed {result.seed}  status {result.status}  coverage {100 * result.final_coverage:.2f}%  "
-        f"sim {result.sim_time_s:.1f} s  ({speed:.0f}x real time)",
-        line(heads),
-        line(values),
-        "A_x: simulated seconds to cover x% of the reachable area.",
-    ])
-
-
 def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
-    from explorekit.jobs import JobContext, run_job
+    from explorekit.jobs import JobContext, JobFailed, run_job
+    from explorekit.runner import INPUT_ERRORS
 
     hydra_cfg = HydraConfig.get()
     multirun = hydra_cfg.mode == RunMode.MULTIRUN
@@ -120,7 +102,14 @@ def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
     label = f"{cfg.map.get('id') or 'map'} {cfg.get('label') or cfg.strategy.get('name')} seed {cfg.seed}"
     if cfg.runner.progress:
         observers = (ProgressLines(f"[job {job.job_num}] {label}") if multirun else ProgressBar(label),)
-    return run_job(cfg, job, observers)
+    try:
+        return run_job(cfg, job, observers)
+    except INPUT_ERRORS as exc:
+        print(f"explorekit: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except JobFailed as exc:
+        print(f"explorekit: job {job.job_num} failed: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 def run(argv: list[str]) -> None:
@@ -177,7 +166,7 @@ def main(argv: list[str] | None = None) -> None:
         else:
             print(f"explorekit: unknown command {command!r}\n\n{USAGE}", file=sys.stderr)
             raise SystemExit(2)
-    except (PluginError, ReportError) as exc:
+    except (PluginError, ReportError, SyncError) as exc:
         print(f"explorekit: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
 

@@ -20,10 +20,18 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from explorekit import sweep_progress
-from explorekit.results import RESULT_FILE, failed_result, write_result
+from explorekit.results import RESULT_FILE, RunResult, failed_result, format_table, write_result
 
 IGNORED_FOR_KEY = ("output_dir", "tracking", "runner")
 CODE_ROOTS = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "plugins")
+
+
+class JobFailed(RuntimeError):
+    """A single run (not a sweep job) ended ``failed``; ``result`` holds it, written to its folder."""
+
+    def __init__(self, result: RunResult) -> None:
+        super().__init__(result.reason)
+        self.result = result
 
 
 @dataclass(frozen=True)
@@ -103,7 +111,10 @@ def _complete_on_disk(output_dir: Path, key: str) -> bool:
 
 
 def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()) -> dict[str, Any]:
-    """Run (or skip) one job and return its summary; raises only for bad input outside a sweep.
+    """Run (or skip) one job and return its summary.
+
+    Outside a sweep, bad input raises its error (``runner.INPUT_ERRORS``) and a failed run raises
+    ``JobFailed`` once its files are written; in a sweep both are recorded and the summary returned.
 
     In a sweep the job's state goes to ``sweep_progress`` and the sweep's counts are printed when it
     starts and ends.
@@ -123,7 +134,6 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
 
 
 def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dict[str, Any]:
-    from explorekit.cli import INPUT_ERRORS, format_table
     from explorekit.runner import run_episode
     from explorekit.tracking import MlflowObserver, find_complete_run, git_commit, resolve_tracking_uri
 
@@ -152,21 +162,16 @@ def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dic
         all_observers.append(MlflowObserver(uri, experiment, tags))
     try:
         result = run_episode(cfg, job.output_dir, observers=tuple(all_observers), extra={"config_key": key})
-    except INPUT_ERRORS as exc:
-        if not job.multirun:
-            print(f"explorekit: error: {exc}", file=sys.stderr)
-            raise SystemExit(2) from None
-        result = _record_failure(raw, key, job, exc, uri, experiment, tags)
-    except Exception as exc:  # noqa: BLE001 - a crashed job is recorded, never lost, and the sweep goes on
+    except Exception as exc:  # noqa: BLE001 - a crashed job (bad input included) is recorded, never lost, and the sweep goes on
         if not job.multirun:
             raise
         result = _record_failure(raw, key, job, exc, uri, experiment, tags)
     print(format_table(result))
     print(f"results in {job.output_dir}")
     if result.status == "failed":
-        print(f"explorekit: job {job.job_num} failed: {result.reason}", file=sys.stderr)
         if not job.multirun:
-            raise SystemExit(1)
+            raise JobFailed(result)
+        print(f"explorekit: job {job.job_num} failed: {result.reason}", file=sys.stderr)
     return result.summary()
 
 

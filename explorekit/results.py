@@ -112,6 +112,25 @@ class RunResult:
         }
 
 
+def format_table(result: RunResult) -> str:
+    """The A_x table of one run, with T̄, path length and wall time, as the CLI prints it."""
+    def cell(value: float | None) -> str:
+        return "never" if value is None else f"{value:.1f}"
+
+    heads = list(result.a_x) + ["T_bar", "path (m)", "wall (s)"]
+    values = [cell(v) for v in result.a_x.values()] + [cell(result.t_bar), f"{result.path_length_m:.1f}", f"{result.wall_time_s:.2f}"]
+    widths = [max(len(h), len(v)) for h, v in zip(heads, values)]
+    line = lambda items: "  ".join(item.rjust(w) for item, w in zip(items, widths))  # noqa: E731
+    speed = result.sim_time_s / result.wall_time_s if result.wall_time_s > 0 else float("inf")
+    return "\n".join([
+        f"map {result.map_id}  seed {result.seed}  status {result.status}  coverage {100 * result.final_coverage:.2f}%  "
+        f"sim {result.sim_time_s:.1f} s  ({speed:.0f}x real time)",
+        line(heads),
+        line(values),
+        "A_x: simulated seconds to cover x% of the reachable area.",
+    ])
+
+
 def _json_default(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()

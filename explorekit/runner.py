@@ -1,8 +1,11 @@
 """``run_episode``: one exploration run, from a validated config to result files on disk.
 
-The loop (DESIGN.md §1): detect frontiers → distance field → saliency → termination → strategy →
-simulator step, recording the coverage curve after every scan. Core code never reads Hydra state;
-``output_dir`` is passed in. Results are written before the ``explorekit_run_end`` observers run.
+An ``Episode`` holds the state of a run between its stages, one method each, in the order of the
+data flow (DESIGN.md §1): ``observe`` (frontiers, distance field, saliency), ``score`` (termination
+criteria, T̄), ``decide`` (the strategy's IG and the core's utility), ``travel`` (the simulator
+moves along the path and scans) and ``record`` (the decision log and the guards that end a run);
+the coverage curve is recorded after every scan. Core code never reads Hydra state; ``output_dir``
+is passed in. Results are written before the ``explorekit_run_end`` observers run.
 """
 
 from __future__ import annotations
@@ -12,33 +15,98 @@ import resource
 import time
 import traceback
 from collections import defaultdict
-from dataclasses import replace
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig
 
-from explorekit.config import RunSpec, resolve
 from explorekit.blacklist import Blacklist
+from explorekit.config import RunSpec, resolve
 from explorekit.frontiers import Frontier, snap_to_reachable, unseen_part
 from explorekit.grid import FREE, UNKNOWN, OccupancyGrid, Pose2D
 from explorekit.map_image import save_final_map
-from explorekit.maps import GroundTruthMap, default_start, reachable_area, validate_start
 from explorekit.map_index import MapIndex
+from explorekit.maps import GroundTruthMap, MapFormatError, StartPoseError, default_start, reachable_area, validate_start
 from explorekit.metrics import CoverageTracker, CurveRecorder
 from explorekit.planning import distance_field, extract_path
 from explorekit.plugins import PluginError, Registry, default_registry
-from explorekit.protocols import DecisionContext, DecisionState, ScoringCriterion
-from explorekit.results import DecisionRecord, RunResult, write_result
+from explorekit.protocols import (
+    DecisionContext,
+    DecisionState,
+    Goal,
+    Observation,
+    SaliencyProvider,
+    ScanEvent,
+    ScoringCriterion,
+    Simulator,
+    StepResult,
+    Strategy,
+    TerminationCriterion,
+    UtilityStrategy,
+)
 from explorekit.render import known_pixels
-from explorekit.saliency import SaliencyMap, area_structure
+from explorekit.results import DecisionRecord, RunResult, write_result
+from explorekit.saliency import SaliencyMap, area_structure, check_saliency_map
 from explorekit.saliency_stats import summarise_saliency
-from explorekit.utility import StrategyOutputError, choose, is_scorable
+from explorekit.utility import choose, frontier_saliency, is_scorable
+from explorekit.validation import ConfigError, ContractViolation
 
 
 class PluginFailure(RuntimeError):
     """A plugin broke its contract during a run; the message names the plugin."""
+
+
+# What ``run_episode`` raises for bad input, before any work: the CLI reports these without a traceback.
+INPUT_ERRORS: tuple[type[Exception], ...] = (ConfigError, MapFormatError, StartPoseError, PluginError)
+
+
+@dataclass(frozen=True)
+class ActiveCriterion:
+    """A termination criterion of the run, its name and its mode (``stop`` ends the run, ``record`` only notes the time)."""
+
+    name: str
+    criterion: TerminationCriterion
+    mode: str
+
+    @property
+    def scores(self) -> bool:
+        """Whether it scores maps (``protocols.ScoringCriterion``): its scores are logged and its time is a T̄."""
+        return isinstance(self.criterion, ScoringCriterion)
+
+
+@dataclass(frozen=True)
+class Components:
+    """The built parts of an episode: the ground truth, the simulator, the start and the plugins' instances."""
+
+    gt: GroundTruthMap
+    sim: Simulator
+    start: Pose2D
+    reachable: np.ndarray
+    strategy: Strategy | UtilityStrategy
+    provider: SaliencyProvider
+    criteria: tuple[ActiveCriterion, ...]
+
+
+@dataclass(frozen=True)
+class View:
+    """What the robot knows at one decision: the output of ``Episode.observe``.
+
+    ``frontiers`` are the reachable, non-blacklisted ones, each at its snapped goal cell;
+    ``unreachable`` counts those skipped because no traversable cell reaches them.
+    """
+
+    decision: int
+    observation: Observation
+    robot_cell: tuple[int, int]
+    coverage: float
+    frontiers: list[Frontier]
+    unreachable: int
+    distances: np.ndarray
+    saliency: SaliencyMap | None
 
 
 def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[int, int], radius_m: float) -> np.ndarray:
@@ -58,7 +126,7 @@ def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[i
     return passable
 
 
-def _save_overlay(output_dir: Path, decision: int, known: OccupancyGrid, saliency: Any, frontiers: list[Frontier]) -> None:
+def _save_overlay(output_dir: Path, decision: int, known: OccupancyGrid, saliency: SaliencyMap, frontiers: list[Frontier]) -> None:
     """The paper-style picture of one decision: heatmap, saliency areas, frontiers coloured by S(f)."""
     from explorekit.overlays import saliency_panels, save_png
 
@@ -80,27 +148,273 @@ def _stall_reason(stalled: list[DecisionRecord]) -> str:
     return f"no new cell observed in {n} decisions over {len(goals)} goals (unreachable or unobservable frontiers)"
 
 
-def _check_saliency(saliency: Any, provider: str) -> None:
-    """A provider's map must be a SaliencyMap with a finite heatmap in [0, 1] and areas of its shape."""
-    if saliency is None:
-        return
-    if not isinstance(saliency, SaliencyMap):
-        raise PluginFailure(f"saliency provider {provider!r} returned {type(saliency).__name__}, expected SaliencyMap or None")
-    heat = np.asarray(saliency.heat)
-    if heat.shape != tuple(saliency.transform.size) or saliency.labels.shape != heat.shape:
-        raise PluginFailure(f"saliency provider {provider!r} returned a heatmap of shape {heat.shape}, labels of shape "
-                            f"{saliency.labels.shape} and an image of size {tuple(saliency.transform.size)}; they must agree")
-    values = np.asarray(saliency.area_values)
-    if not (np.all(np.isfinite(heat)) and np.all(np.isfinite(values))):
-        raise PluginFailure(f"saliency provider {provider!r} returned NaN or infinite saliency values")
-    if heat.size and (heat.min() < 0 or heat.max() > 1):
-        raise PluginFailure(f"saliency provider {provider!r} returned heat outside [0, 1]: [{heat.min():.3g}, {heat.max():.3g}]")
-
-
 def _start_pose(spec: RunSpec, gt: GroundTruthMap, robot_radius_m: float) -> Pose2D:
     if spec.start is None:
         return default_start(gt, robot_radius_m)
     return Pose2D(*spec.start)
+
+
+def build_components(spec: RunSpec) -> Components:
+    """Load the map, build the simulator and the plugins of ``spec`` and check the start.
+
+    Raises the input errors (``MapFormatError``, ``StartPoseError``, ``PluginError``) before any work.
+    """
+    gt = spec.map_source.cls(spec.map_source.config).load()
+    sim = spec.simulator.cls(spec.simulator.config, gt)
+    radius = float(sim.robot_radius_m)
+    start = _start_pose(spec, gt, radius)
+    validate_start(gt, start, radius, spec.min_reachable_m2)
+    strategy = spec.strategy.cls(spec.strategy.config)
+    if not is_scorable(strategy):
+        raise PluginError(f"strategy {spec.strategy.name!r} has neither utility(ctx) nor information_gain(ctx) with alpha "
+                          "(explorekit.protocols.Strategy, UtilityStrategy)")
+    return Components(
+        gt=gt, sim=sim, start=start, reachable=reachable_area(gt, start, radius), strategy=strategy,
+        provider=spec.saliency.cls(spec.saliency.config, seed=spec.seed),
+        criteria=tuple(ActiveCriterion(sel.name, sel.cls(sel.config), getattr(sel.config, "mode", "stop")) for sel in spec.criteria),
+    )
+
+
+@contextmanager
+def _plugin_call(kind: str, name: str) -> Iterator[None]:
+    """Turn what a plugin raises, or a broken contract, into a ``PluginFailure`` that names the plugin."""
+    try:
+        yield
+    except ContractViolation as exc:
+        raise PluginFailure(f"{kind} {name!r} {exc}") from exc
+    except Exception as exc:
+        raise PluginFailure(f"{kind} {name!r} raised {type(exc).__name__}: {exc}") from exc
+
+
+class Episode:
+    """One run's state between its stages; ``run`` drives them until a criterion, a guard or a fault ends it."""
+
+    def __init__(self, spec: RunSpec, parts: Components, registry: Registry, output_dir: Path) -> None:
+        self.spec, self.parts, self.output_dir = spec, parts, output_dir
+        self.hook = registry.manager.hook
+        res = parts.gt.grid.resolution_m
+        self.tracker = CoverageTracker(parts.reachable)
+        self.recorder = CurveRecorder()
+        self.trajectory: list[tuple[float, float]] = []
+        self.timings: dict[str, float] = defaultdict(float)
+        self.triggers: dict[str, float | None] = {c.name: None for c in parts.criteria}
+        self.records: list[DecisionRecord] = []
+        self.saliency_values: list[float] = []
+        self.blacklist = Blacklist(parts.gt.grid.shape, spec.frontiers.blacklist_after, spec.frontiers.blacklist_radius_m / res)
+        self.min_cells = max(1, int(math.ceil(spec.frontiers.min_size_m / res)))
+        self.rng = np.random.default_rng(spec.seed)
+        self.unreachable_total = 0
+        self.status, self.reason, self.error = "running", "", None
+        self.known_cells, self.stale, self.decision = -1, 0, 0
+        self.last_overlay: tuple[int, SaliencyMap, list[Frontier]] | None = None
+        self.index: MapIndex | None = None
+        # Observers are registered before the run starts; a hook call with no implementation still
+        # costs pluggy's dispatch, at every one of an episode's thousands of scans.
+        self.scan_observed = bool(self.hook.explorekit_scan.get_hookimpls())
+        self.obs: Observation | None = None
+
+    @contextmanager
+    def _timed(self, stage: str) -> Iterator[None]:
+        t = time.perf_counter()
+        yield
+        self.timings[stage] += time.perf_counter() - t
+
+    def _on_scan(self, event: ScanEvent) -> None:
+        """After every scan: the map index, the coverage curve and the trajectory; then the scan observers."""
+        if self.index is not None:
+            self.index.mark(event.window)
+        cov = self.tracker.update(event.known.data, event.window)
+        self.recorder.record(event.time_s, event.distance_m, cov)
+        self.trajectory.append((event.pose.x, event.pose.y))
+        if self.scan_observed:
+            self.hook.explorekit_scan(event=event)
+
+    @property
+    def reachable_m2(self) -> float:
+        res = self.parts.gt.grid.resolution_m
+        return self.tracker.total * res * res
+
+    def start(self) -> Observation:
+        """Announce the run to the observers and reset the simulator at the start pose (its first scan included)."""
+        spec, start = self.spec, self.parts.start
+        self.hook.explorekit_run_start(
+            run_info={"map_id": self.parts.gt.map_id, "seed": spec.seed, "start": [start.x, start.y, start.theta],
+                      "config": spec.raw, "reachable_m2": self.reachable_m2},
+            output_dir=self.output_dir,
+        )
+        self.obs = self.parts.sim.reset(seed=spec.seed, start=start, on_scan=self._on_scan)
+        self.index = MapIndex(self.obs.known, self.parts.sim.robot_radius_m)
+        return self.obs
+
+    def observe(self) -> View:
+        """Frontiers, the distance field from the robot and the saliency map of the current known grid."""
+        obs, sim, res = self.obs, self.parts.sim, self.parts.gt.grid.resolution_m
+        assert obs is not None and self.index is not None, "Episode.start() comes first"
+        known = obs.known
+        robot_cell = known.world_to_cell(obs.pose.x, obs.pose.y)
+        with self._timed("inflate"):
+            if known is not self.index.known:
+                self.index = MapIndex(known, sim.robot_radius_m)
+            self.index.refresh()
+            clear = self.index.clear
+            passable = _with_footprint(clear, known, robot_cell, sim.robot_radius_m)
+        with self._timed("frontiers"):
+            raw_frontiers = self.index.frontiers(self.min_cells)
+        with self._timed("distance"):
+            distances = distance_field(passable, robot_cell, res)
+        with self._timed("snap"):
+            frontiers, unreachable = self._reachable_frontiers(raw_frontiers, clear, distances)
+        with self._timed("saliency"), _plugin_call("saliency provider", self.spec.saliency.name):
+            saliency = self.parts.provider.compute(known)
+            check_saliency_map(saliency)
+        return View(self.decision, obs, robot_cell, self.recorder.last_coverage, frontiers, unreachable, distances, saliency)
+
+    def _reachable_frontiers(self, raw: list[Frontier], clear: np.ndarray, distances: np.ndarray) -> tuple[list[Frontier], int]:
+        """The frontiers snapped to a reachable goal cell and not blacklisted, numbered anew; and how many were unreachable."""
+        frontiers: list[Frontier] = []
+        unreachable = 0
+        for f in raw:
+            cell = snap_to_reachable(f, clear, distances)
+            if cell is None:
+                unreachable += 1
+            elif not self.blacklist.blocks(f.centroid_cell, cell):
+                frontiers.append(Frontier(len(frontiers), f.cells, cell, f.size))
+        self.unreachable_total += unreachable
+        return frontiers, unreachable
+
+    def state(self, view: View) -> DecisionState:
+        """What the termination criteria see at this decision."""
+        obs = view.observation
+        return DecisionState(obs.known, obs.pose, view.frontiers, obs.time_s, obs.distance_m, view.coverage, view.decision,
+                             view.saliency)
+
+    def score(self, view: View) -> dict[str, float]:
+        """Run every criterion: note the first time each fires (T̄ for the scoring ones), end the run at
+        the first ``stop`` criterion that fires; returns the scoring criteria's scores of this map."""
+        state, time_s = self.state(view), view.observation.time_s
+        with self._timed("termination"):
+            for active in self.parts.criteria:
+                with _plugin_call("termination criterion", active.name):
+                    fired = bool(active.criterion.check(state))
+                if fired and self.triggers[active.name] is None:
+                    self.triggers[active.name] = time_s
+                if fired and active.mode == "stop" and self.status == "running":
+                    self.status, self.reason = active.name, f"{active.name} triggered at {time_s:.1f} s"
+        return {c.name: float(c.criterion.last_score) for c in self.parts.criteria
+                if c.scores and c.criterion.last_score is not None}
+
+    def context(self, view: View) -> DecisionContext:
+        """What the strategy sees at this decision."""
+        obs = view.observation
+        return DecisionContext(obs.known, self.parts.gt.grid, obs.pose, view.robot_cell, view.frontiers, view.distances,
+                               view.saliency, self.parts.sim.lidar, obs.time_s, view.decision, self.rng)
+
+    def decide(self, view: View) -> Goal | None:
+        """The frontier of highest u(f): the strategy's IG and α (or its own utility), plus β·S(f)."""
+        with self._timed("strategy"), _plugin_call("strategy", self.spec.strategy.name):
+            return choose(self.parts.strategy, self.context(view), self.spec.beta)
+
+    def travel(self, view: View, goal: Goal) -> StepResult:
+        """Send the robot along the shortest path to ``goal``; blacklist a goal that keeps failing or
+        whose frontier stays unseen from where the robot arrived."""
+        path = extract_path(view.distances, goal.cell, self.parts.gt.grid.resolution_m)
+        chosen_cells = next(f.cells for f in view.frontiers if f.id == goal.frontier_id)
+        with self._timed("simulate"):
+            step = self.parts.sim.step(replace(goal, path=path, frontier_cells=chosen_cells))
+        self.obs = step.observation
+        reached = bool(step.info.get("reached"))
+        unseen = unseen_part(self.obs.known, chosen_cells, goal.cell, self.blacklist.radius_cells) if reached else None
+        if unseen is not None and len(unseen):
+            self.blacklist.ban(goal.cell, unseen)
+        elif not reached and not step.info.get("goal_seen", False):
+            self.blacklist.fail(goal.cell)
+        return step
+
+    def note_saliency(self, view: View) -> tuple[Any, ...]:
+        """Keep the decision's S(f) values and overlay; returns its saliency structure for the decision log."""
+        saliency = view.saliency
+        if saliency is None:
+            return ()
+        values = frontier_saliency(view.frontiers, saliency).tolist()
+        areas = area_structure(saliency, known_pixels(view.observation.known, saliency.transform))
+        self.saliency_values.extend(values)
+        every = self.spec.runner.overlay_every
+        if every and view.decision % every == 0:
+            with self._timed("overlays"):
+                _save_overlay(self.output_dir, view.decision, view.observation.known, saliency, view.frontiers)
+        self.last_overlay = (view.decision, saliency, view.frontiers)
+        return (areas.areas, areas.area_fractions, areas.all_zero, len(set(values)))
+
+    def record(self, view: View, goal: Goal, step: StepResult, scores: dict[str, float], structure: tuple[Any, ...]) -> None:
+        """Log the decision, tell the observers, and end the run when the simulator or a guard says so."""
+        obs, runner = step.observation, self.spec.runner
+        record = DecisionRecord(view.decision, obs.time_s, obs.distance_m, self.recorder.last_coverage, len(view.frontiers),
+                                view.unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms),
+                                bool(step.info.get("reached")), scores, *structure)
+        self.records.append(record)
+        self.hook.explorekit_decision(record=record)
+        self.decision += 1
+        now_known = int(np.count_nonzero(obs.known.data != UNKNOWN))
+        self.stale = 0 if now_known > self.known_cells else self.stale + 1
+        self.known_cells = max(self.known_cells, now_known)
+        if step.terminated:
+            self.status, self.reason = "terminated", "the simulator ended the episode"
+        elif step.truncated:
+            self.status, self.reason = "truncated", "the simulator reached its time limit"
+        elif self.stale >= runner.no_progress_decisions:
+            self.status, self.reason = "truncated", _stall_reason(self.records[-self.stale:])
+        elif self.decision >= runner.max_decisions:
+            self.status, self.reason = "truncated", f"reached the decision limit runner.max_decisions={runner.max_decisions}"
+
+    def step(self) -> None:
+        """One decision: observe, score, decide, travel, record."""
+        view = self.observe()
+        scores = self.score(view)
+        if self.status != "running":
+            return
+        goal = self.decide(view)
+        structure = self.note_saliency(view)
+        if goal is None:
+            self.status, self.reason = "frontiers_exhausted", "no frontier is left to choose"
+            return
+        step = self.travel(view, goal)
+        self.record(view, goal, step, scores, structure)
+
+    def result(self, wall_time_s: float) -> RunResult:
+        """The run's result as it stands."""
+        assert self.obs is not None
+        curve = self.recorder.curve()
+        t_bar = min((t for c in self.parts.criteria if c.scores and (t := self.triggers[c.name]) is not None), default=None)
+        return RunResult(
+            map_id=self.parts.gt.map_id, seed=self.spec.seed, status=self.status, reason=self.reason, curve=curve,
+            a_x=curve.a_table(), t_bar=t_bar, triggers=self.triggers, path_length_m=float(self.obs.distance_m),
+            sim_time_s=float(self.obs.time_s), wall_time_s=wall_time_s, decisions=self.decision,
+            unreachable_skipped=self.unreachable_total, blacklisted=self.blacklist.count, timings_s=dict(self.timings),
+            config=self.spec.raw, trajectory=np.array(self.trajectory, dtype=np.float64).reshape(-1, 2),
+            saliency_values=self.saliency_values, error=self.error,
+            peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, reachable_m2=self.reachable_m2,
+            saliency_structure=summarise_saliency(self.records),
+        )
+
+    def run(self, extra: dict[str, Any]) -> RunResult:
+        """Start, step until the run ends (a plugin fault ends it ``failed``, its traceback kept), then write
+        the result files, the last overlay and the final map, and tell the observers."""
+        wall0 = time.perf_counter()
+        self.start()
+        try:
+            while self.status == "running":
+                self.step()
+        except Exception as exc:  # noqa: BLE001 - any plugin fault must end the run with its result saved
+            self.status, self.reason, self.error = "failed", str(exc), traceback.format_exc()
+        result = self.result(time.perf_counter() - wall0)
+        assert self.obs is not None
+        if self.spec.runner.overlay_every and self.last_overlay is not None:
+            decision, saliency, frontiers = self.last_overlay
+            _save_overlay(self.output_dir, decision, self.obs.known, saliency, frontiers)
+        write_result(result, self.output_dir, self.records, extra)
+        save_final_map(self.obs.known, result.trajectory, self.output_dir / "final_map.png")
+        self.hook.explorekit_run_end(result=result, output_dir=self.output_dir)
+        return result
 
 
 def run_episode(
@@ -118,208 +432,12 @@ def run_episode(
     ``extra`` adds keys to ``result.json``.
     """
     registry = registry or default_registry()
-    output_dir = Path(output_dir)
     spec = resolve(cfg, registry)
-    gt = spec.map_source.cls(spec.map_source.config).load()
-    sim = spec.simulator.cls(spec.simulator.config, gt)
-    radius = float(sim.robot_radius_m)
-    start = _start_pose(spec, gt, radius)
-    validate_start(gt, start, radius, spec.min_reachable_m2)
-    reachable = reachable_area(gt, start, radius)
-    strategy = spec.strategy.cls(spec.strategy.config)
-    if not is_scorable(strategy):
-        raise PluginError(f"strategy {spec.strategy.name!r} has neither utility(ctx) nor information_gain(ctx) with alpha "
-                          "(explorekit.protocols.Strategy, UtilityStrategy)")
-    provider = spec.saliency.cls(spec.saliency.config, seed=spec.seed)
-    criteria = [(sel.name, sel.cls(sel.config), getattr(sel.config, "mode", "stop")) for sel in spec.criteria]
+    parts = build_components(spec)
     for plugin in observers:
         registry.manager.register(plugin)
     try:
-        return _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir, extra or {})
+        return Episode(spec, parts, registry, Path(output_dir)).run(extra or {})
     finally:
         for plugin in observers:
             registry.manager.unregister(plugin)
-
-
-def _loop(spec, gt, sim, start, reachable, strategy, provider, criteria, registry, output_dir, extra) -> RunResult:  # noqa: PLR0913, PLR0915
-    hook = registry.manager.hook
-    wall0 = time.perf_counter()
-    res = gt.grid.resolution_m
-    tracker = CoverageTracker(reachable)
-    recorder = CurveRecorder()
-    trajectory: list[tuple[float, float]] = []
-
-    index: MapIndex | None = None
-    # Observers are registered before the loop starts; a hook call with no implementation still
-    # costs pluggy's dispatch, at every one of an episode's thousands of scans.
-    scan_observed = bool(hook.explorekit_scan.get_hookimpls())
-
-    def on_scan(event: Any) -> None:
-        if index is not None:
-            index.mark(event.window)
-        cov = tracker.update(event.known.data, event.window)
-        recorder.record(event.time_s, event.distance_m, cov)
-        trajectory.append((event.pose.x, event.pose.y))
-        if scan_observed:
-            hook.explorekit_scan(event=event)
-
-    hook.explorekit_run_start(
-        run_info={"map_id": gt.map_id, "seed": spec.seed, "start": [start.x, start.y, start.theta], "config": spec.raw,
-                  "reachable_m2": tracker.total * res * res},
-        output_dir=output_dir,
-    )
-    timings: dict[str, float] = defaultdict(float)
-    triggers: dict[str, float | None] = {name: None for name, _, _ in criteria}
-    scorers = [(name, criterion) for name, criterion, _ in criteria if isinstance(criterion, ScoringCriterion)]
-    records: list[DecisionRecord] = []
-    saliency_values: list[float] = []
-    blacklist = Blacklist(gt.grid.shape, spec.frontiers.blacklist_after, spec.frontiers.blacklist_radius_m / res)
-    min_cells = max(1, int(math.ceil(spec.frontiers.min_size_m / res)))
-    rng = np.random.default_rng(spec.seed)
-    unreachable_total = 0
-    status, reason, error = "running", "", None
-    known_cells, stale = -1, 0
-    last_overlay: tuple[Any, ...] | None = None
-    obs = sim.reset(seed=spec.seed, start=start, on_scan=on_scan)
-    index = MapIndex(obs.known, sim.robot_radius_m)
-    decision = 0
-    try:
-        while status == "running":
-            t = time.perf_counter()
-            known = obs.known
-            robot_cell = known.world_to_cell(obs.pose.x, obs.pose.y)
-            if known is not index.known:
-                index = MapIndex(known, sim.robot_radius_m)
-            index.refresh()
-            clear = index.clear
-            passable = _with_footprint(clear, known, robot_cell, sim.robot_radius_m)
-            timings["inflate"] += time.perf_counter() - t
-            t = time.perf_counter()
-            raw_frontiers = index.frontiers(min_cells)
-            timings["frontiers"] += time.perf_counter() - t
-            t = time.perf_counter()
-            distances = distance_field(passable, robot_cell, res)
-            timings["distance"] += time.perf_counter() - t
-            t = time.perf_counter()
-            frontiers: list[Frontier] = []
-            unreachable = 0
-            for f in raw_frontiers:
-                cell = snap_to_reachable(f, clear, distances)
-                if cell is None:
-                    unreachable += 1
-                elif not blacklist.blocks(f.centroid_cell, cell):
-                    frontiers.append(Frontier(len(frontiers), f.cells, cell, f.size))
-            unreachable_total += unreachable
-            timings["snap"] += time.perf_counter() - t
-            t = time.perf_counter()
-            try:
-                saliency = provider.compute(known)
-            except Exception as exc:
-                raise PluginFailure(f"saliency provider {spec.saliency.name!r} raised {type(exc).__name__}: {exc}") from exc
-            _check_saliency(saliency, spec.saliency.name)
-            timings["saliency"] += time.perf_counter() - t
-            coverage_now = recorder.last_coverage
-            state = DecisionState(known, obs.pose, frontiers, obs.time_s, obs.distance_m, coverage_now, decision, saliency)
-            t = time.perf_counter()
-            for name, criterion, mode in criteria:
-                try:
-                    fired = bool(criterion.check(state))
-                except Exception as exc:
-                    raise PluginFailure(f"termination criterion {name!r} raised {type(exc).__name__}: {exc}") from exc
-                if fired and triggers[name] is None:
-                    triggers[name] = obs.time_s
-                if fired and mode == "stop" and status == "running":
-                    status, reason = name, f"{name} triggered at {obs.time_s:.1f} s"
-            timings["termination"] += time.perf_counter() - t
-            scores = {name: float(criterion.last_score) for name, criterion in scorers if criterion.last_score is not None}
-            if status != "running":
-                break
-            ctx = DecisionContext(known, gt.grid, obs.pose, robot_cell, frontiers, distances, saliency, sim.lidar,
-                                  obs.time_s, decision, rng)
-            t = time.perf_counter()
-            try:
-                goal = choose(strategy, ctx, spec.beta)
-            except StrategyOutputError as exc:
-                raise PluginFailure(f"strategy {spec.strategy.name!r} {exc}") from exc
-            except Exception as exc:
-                raise PluginFailure(f"strategy {spec.strategy.name!r} raised {type(exc).__name__}: {exc}") from exc
-            timings["strategy"] += time.perf_counter() - t
-            structure: tuple[Any, ...] = ()
-            if saliency is not None:
-                values = [saliency.value_at_cell(*f.centroid_cell) for f in frontiers]
-                areas = area_structure(saliency, known_pixels(known, saliency.transform))
-                structure = (areas.areas, areas.area_fractions, areas.all_zero, len(set(values)))
-                saliency_values.extend(values)
-                if spec.runner.overlay_every and decision % spec.runner.overlay_every == 0:
-                    t = time.perf_counter()
-                    _save_overlay(output_dir, decision, known, saliency, frontiers)
-                    timings["overlays"] += time.perf_counter() - t
-                last_overlay = (decision, saliency, frontiers)
-            if goal is None:
-                status, reason = "frontiers_exhausted", "no frontier is left to choose"
-                break
-            path = extract_path(distances, goal.cell, res)
-            t = time.perf_counter()
-            chosen_cells = next(f.cells for f in frontiers if f.id == goal.frontier_id)
-            step = sim.step(replace(goal, path=path, frontier_cells=chosen_cells))
-            timings["simulate"] += time.perf_counter() - t
-            obs = step.observation
-            reached = bool(step.info.get("reached"))
-            unseen = unseen_part(obs.known, chosen_cells, goal.cell, blacklist.radius_cells) if reached else None
-            if unseen is not None and len(unseen):
-                blacklist.ban(goal.cell, unseen)
-            elif not reached and not step.info.get("goal_seen", False):
-                blacklist.fail(goal.cell)
-            record = DecisionRecord(decision, obs.time_s, obs.distance_m, recorder.last_coverage, len(frontiers),
-                                    unreachable, goal.frontier_id, goal.cell, goal.utility, dict(goal.terms), reached, scores,
-                                    *structure)
-            records.append(record)
-            hook.explorekit_decision(record=record)
-            decision += 1
-            now_known = int(np.count_nonzero(obs.known.data != UNKNOWN))
-            stale = 0 if now_known > known_cells else stale + 1
-            known_cells = max(known_cells, now_known)
-            if step.terminated:
-                status, reason = "terminated", "the simulator ended the episode"
-            elif step.truncated:
-                status, reason = "truncated", "the simulator reached its time limit"
-            elif stale >= spec.runner.no_progress_decisions:
-                status, reason = "truncated", _stall_reason(records[-stale:])
-            elif decision >= spec.runner.max_decisions:
-                status, reason = "truncated", f"reached the decision limit runner.max_decisions={spec.runner.max_decisions}"
-    except Exception as exc:  # noqa: BLE001 - any plugin fault must end the run with its result saved
-        status = "failed"
-        reason = str(exc)
-        error = traceback.format_exc()
-    curve = recorder.curve()
-    result = RunResult(
-        map_id=gt.map_id,
-        seed=spec.seed,
-        status=status,
-        reason=reason,
-        curve=curve,
-        a_x=curve.a_table(),
-        t_bar=min((t for name, _ in scorers if (t := triggers[name]) is not None), default=None),
-        triggers=triggers,
-        path_length_m=float(obs.distance_m),
-        sim_time_s=float(obs.time_s),
-        wall_time_s=time.perf_counter() - wall0,
-        decisions=decision,
-        unreachable_skipped=unreachable_total,
-        blacklisted=blacklist.count,
-        timings_s=dict(timings),
-        config=spec.raw,
-        trajectory=np.array(trajectory, dtype=np.float64).reshape(-1, 2),
-        saliency_values=saliency_values,
-        error=error,
-        peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        reachable_m2=tracker.total * res * res,
-        saliency_structure=summarise_saliency(records),
-    )
-    if spec.runner.overlay_every and last_overlay is not None:
-        last_decision, last_saliency, last_frontiers = last_overlay
-        _save_overlay(output_dir, last_decision, obs.known, last_saliency, last_frontiers)
-    write_result(result, output_dir, records, extra)
-    save_final_map(obs.known, result.trajectory, output_dir / "final_map.png")
-    hook.explorekit_run_end(result=result, output_dir=output_dir)
-    return result

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from explorekit.transform import ImageTransform
+from explorekit.validation import ContractViolation
 
 
 class SaliencyError(ValueError):
@@ -46,6 +47,23 @@ class SaliencyMap:
         if not self.transform.contains_pixel(pr, pc):
             return 0.0
         return float(self.area_values[self.labels[pr, pc]])
+
+
+def check_saliency_map(saliency: object) -> None:
+    """A provider's output must be ``None`` or a ``SaliencyMap`` whose heatmap, labels and image size
+    agree, with finite values and heat in [0, 1]; otherwise a ``ContractViolation`` naming the rule."""
+    if saliency is None:
+        return
+    if not isinstance(saliency, SaliencyMap):
+        raise ContractViolation("saliency.type", f"returned {type(saliency).__name__}, expected SaliencyMap or None")
+    heat = np.asarray(saliency.heat)
+    if heat.shape != tuple(saliency.transform.size) or saliency.labels.shape != heat.shape:
+        raise ContractViolation("saliency.shape", f"returned a heatmap of shape {heat.shape}, labels of shape "
+                                f"{saliency.labels.shape} and an image of size {tuple(saliency.transform.size)}; they must agree")
+    if not (np.all(np.isfinite(heat)) and np.all(np.isfinite(np.asarray(saliency.area_values)))):
+        raise ContractViolation("saliency.finite", "returned NaN or infinite saliency values")
+    if heat.size and (heat.min() < 0 or heat.max() > 1):
+        raise ContractViolation("saliency.range", f"returned heat outside [0, 1]: [{heat.min():.3g}, {heat.max():.3g}]")
 
 
 def saliency_areas(heat: np.ndarray, theta: float = 0.1) -> tuple[np.ndarray, np.ndarray]:

@@ -14,6 +14,10 @@ from explorekit.results import RESULT_FILE
 from explorekit.tracking import ensure_experiment, log_run_folder, resolve_tracking_uri, tracking_client, with_retries
 
 
+class SyncError(ValueError):
+    """``explorekit sync`` was given nothing it can read: the message names the missing folders."""
+
+
 def run_folders(roots: list[Path]) -> list[Path]:
     """Every folder under ``roots`` that holds a finished run's ``result.json``, sorted."""
     found = set()
@@ -65,7 +69,7 @@ def main(argv: list[str]) -> None:
     roots = [Path(p) for p in args.paths]
     missing = [str(p) for p in roots if not p.exists()]
     if missing and len(missing) == len(roots):
-        raise SystemExit(f"explorekit sync: none of {', '.join(missing)} exists")
+        raise SyncError(f"none of {', '.join(missing)} exists")
     uri = resolve_tracking_uri(args.uri, Path.cwd())
     uploaded, present = sync([p for p in roots if p.exists()], uri, args.experiment)
     print(f"synced {len(uploaded)} run(s) to {uri}; {len(present)} already there")

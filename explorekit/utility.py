@@ -17,14 +17,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from explorekit.protocols import DecisionContext, Goal, Strategy, UtilityStrategy
+from explorekit.validation import ContractViolation
 
 if TYPE_CHECKING:
     from explorekit.frontiers import Frontier
     from explorekit.saliency import SaliencyMap
-
-
-class StrategyOutputError(ValueError):
-    """A strategy gave an α, IG or utility that the core cannot use; the message says which and why."""
 
 
 def min_max(values: np.ndarray) -> np.ndarray:
@@ -70,24 +67,26 @@ def is_scorable(strategy: object) -> bool:
 
 
 def per_frontier(values: Any, count: int, what: str) -> np.ndarray:
-    """``values`` as a float64 vector of one finite number per frontier, or a ``StrategyOutputError`` saying why not."""
+    """``values`` as a float64 vector of one finite number per frontier, or a ``ContractViolation`` saying why not."""
     try:
         array = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
-        raise StrategyOutputError(f"returned {what} of type {type(values).__name__}, expected one number per frontier") from None
+        raise ContractViolation("strategy.per_frontier",
+                                f"returned {what} of type {type(values).__name__}, expected one number per frontier") from None
     if array.shape != (count,):
-        raise StrategyOutputError(f"returned {what} of shape {array.shape} for {count} frontiers, expected ({count},)")
+        raise ContractViolation("strategy.per_frontier",
+                                f"returned {what} of shape {array.shape} for {count} frontiers, expected ({count},)")
     if not np.all(np.isfinite(array)):
-        raise StrategyOutputError(f"returned a non-finite {what}: {array[~np.isfinite(array)][:3].tolist()}")
+        raise ContractViolation("strategy.finite", f"returned a non-finite {what}: {array[~np.isfinite(array)][:3].tolist()}")
     return array
 
 
 def checked_alpha(alpha: Any) -> float:
-    """A strategy's α as a float in [0, 1], or a ``StrategyOutputError``."""
+    """A strategy's α as a float in [0, 1], or a ``ContractViolation``."""
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float, np.floating, np.integer)):
-        raise StrategyOutputError(f"has alpha {alpha!r} of type {type(alpha).__name__}, expected a number in [0, 1]")
+        raise ContractViolation("strategy.alpha", f"has alpha {alpha!r} of type {type(alpha).__name__}, expected a number in [0, 1]")
     if not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
-        raise StrategyOutputError(f"has alpha {alpha!r}, expected a number in [0, 1]")
+        raise ContractViolation("strategy.alpha", f"has alpha {alpha!r}, expected a number in [0, 1]")
     return float(alpha)
 
 
@@ -112,7 +111,7 @@ def choose(strategy: Strategy | UtilityStrategy, ctx: DecisionContext, beta: flo
     """The frontier of highest u(f) under ``strategy`` and ``beta``, with every term of its utility kept
     for the decision log; ``None`` when there is no frontier.
 
-    Raises ``StrategyOutputError`` when the strategy's α, IG or utility cannot be used.
+    Raises ``ContractViolation`` when the strategy's α, IG or utility cannot be used.
     """
     if not ctx.frontiers:
         return None

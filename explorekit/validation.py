@@ -1,4 +1,5 @@
-"""Range checks for configuration values, with errors that name the key, the value and the range."""
+"""Range checks for configuration values, with errors that name the key, the value and the range, and the
+error of a component whose output breaks its contract."""
 
 from __future__ import annotations
 
@@ -9,6 +10,16 @@ from typing import Any
 
 class ConfigError(ValueError):
     """A configuration value outside its allowed range or of the wrong kind; raised before any work starts."""
+
+
+class ContractViolation(ValueError):
+    """A component's output breaks its protocol (``explorekit.protocols``). ``rule`` names the rule
+    (such as ``strategy.alpha``); the message says what the component gave. The runner ends the run
+    with it, naming the plugin; ``explorekit.testing`` reports it as a ``ConformanceError``."""
+
+    def __init__(self, rule: str, message: str) -> None:
+        super().__init__(message)
+        self.rule = rule
 
 
 def check_range(

@@ -15,7 +15,8 @@ from explorekit.protocols import DecisionContext
 from explorekit.saliency import make_saliency_map
 from explorekit.sensing import LidarConfig
 from explorekit.transform import ImageTransform
-from explorekit.utility import StrategyOutputError, choose, min_max, utilities
+from explorekit.utility import choose, min_max, utilities
+from explorekit.validation import ContractViolation
 from explorekit_strategies.information_gain import GainConfig, InformationGain, NearestConfig, NearestFrontier
 
 
@@ -152,17 +153,17 @@ def test_ties_go_to_the_nearer_frontier():
     assert goal.cell[1] == 1 and goal.terms["alpha_ig"] == 0.0 and goal.terms["ig"] == 1.0
 
 
-@pytest.mark.parametrize(("strategy", "message"), [
-    (Constant(alpha=1.5), "has alpha 1.5, expected a number in [0, 1]"),
-    (Constant(alpha="high"), "has alpha 'high' of type str"),
-    (Constant(alpha=0.5, ig=np.ones(5)), "returned information_gain of shape (5,) for 2 frontiers"),
-    (Constant(alpha=0.5, ig=np.array([1.0, np.nan])), "returned a non-finite information_gain: [nan]"),
-    (Constant(alpha=0.5, ig="lots"), "returned information_gain of type str"),
+@pytest.mark.parametrize(("strategy", "rule", "message"), [
+    (Constant(alpha=1.5), "strategy.alpha", "has alpha 1.5, expected a number in [0, 1]"),
+    (Constant(alpha="high"), "strategy.alpha", "has alpha 'high' of type str"),
+    (Constant(alpha=0.5, ig=np.ones(5)), "strategy.per_frontier", "returned information_gain of shape (5,) for 2 frontiers"),
+    (Constant(alpha=0.5, ig=np.array([1.0, np.nan])), "strategy.finite", "returned a non-finite information_gain: [nan]"),
+    (Constant(alpha=0.5, ig="lots"), "strategy.per_frontier", "returned information_gain of type str"),
 ])
-def test_unusable_strategy_output_is_refused_with_the_reason(strategy, message):
-    with pytest.raises(StrategyOutputError) as caught:
+def test_unusable_strategy_output_is_refused_with_the_rule_and_the_reason(strategy, rule, message):
+    with pytest.raises(ContractViolation) as caught:
         choose(strategy, context(), 0.0)
-    assert message in str(caught.value)
+    assert caught.value.rule == rule and message in str(caught.value)
 
 
 def test_beta_runs_through_a_whole_episode_with_a_registered_test_provider(tmp_path):
