@@ -19,6 +19,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -170,13 +171,53 @@ def _check_split(split: SplitData, dataset: Path) -> None:
         raise DatasetError(f"data set {dataset}: split 'train' has no {missing[0]!r} image; both classes are needed")
 
 
-def train(cfg: dict[str, Any]) -> Path | None:
-    """Train (or resume) and write the checkpoint ``cfg['checkpoint_out']``; returns its path.
+@dataclass
+class _Progress:
+    """Where a training run stands: what the resume state saves and a rerun continues from."""
 
-    ``max_minutes`` pauses the run where it is, mid-epoch: the resume state is saved, the best model so
-    far is evaluated and written, and the same command continues from that step. ``None`` when the
-    pause came before the first validation, so there is no model to write yet.
-    """
+    epoch: int = 0
+    step_in_epoch: int = 0
+    global_step: int = 0
+    history: list[dict[str, Any]] = field(default_factory=list)
+    best_loss: float = math.inf
+    bad_epochs: int = 0
+    stopped: bool = False
+
+    @classmethod
+    def resumed(cls, state: dict[str, Any]) -> _Progress:
+        return cls(state.get("epoch", 0), state.get("step_in_epoch", 0), state.get("global_step", 0), state.get("history", []),
+                   state.get("best_loss", math.inf), state.get("bad_epochs", 0), state.get("stopped", False))
+
+    def fields(self, step_in_epoch: int) -> dict[str, Any]:
+        """The resume-state fields, at ``step_in_epoch`` of the current epoch."""
+        return _resume_fields(self.epoch, step_in_epoch, self.global_step, self.history, self.best_loss, self.bad_epochs, self.stopped)
+
+
+@dataclass
+class _Session:
+    """The parts of one training run that its steps and epochs share."""
+
+    cfg: dict[str, Any]
+    device: torch.device
+    dataset: Path
+    out_dir: Path
+    rows: list[dict[str, str]]
+    splits: dict[str, SplitData]
+    model: torch.nn.Module
+    classifier: Classifier
+    optimizer: torch.optim.Optimizer
+    criterion: torch.nn.Module
+    sampler: EpisodeBalancedSampler | None
+    steps_per_epoch: int
+    tracker: _Tracker
+
+    @property
+    def batch(self) -> int:
+        return int(self.cfg["batch_size"])
+
+
+def _set_up_torch(cfg: dict[str, Any]) -> torch.device:
+    """Seed, threads and the device of a run, after its options are checked."""
     validate(cfg)
     torch.manual_seed(int(cfg["seed"]))
     configure_torch_threads(int(cfg["threads"]))
@@ -184,115 +225,163 @@ def train(cfg: dict[str, Any]) -> Path | None:
     torch.set_flush_denormal(True)
     device = resolve_device(str(cfg["device"]))
     autocast(cfg, device)
-    dataset = Path(cfg["dataset_dir"]).expanduser().resolve()
-    out_dir = Path(cfg["output_dir"]).expanduser().resolve()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    return device
+
+
+def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]], Any, dict[str, SplitData]]:
+    """The manifest rows, the data set's label rule and the train, val and test splits as images."""
     rows = read_manifest(dataset)
-    generated = generation_config(dataset)
-    rule = rule_from_mapping(dict(generated.get("labels", {})))
-    size = int(cfg["input_size"])
-    interpolation = str(cfg["downscale"])
-    keep_walls, levels = interpolation in ("walls", "levels"), interpolation == "levels"
-    margin_fraction = float(cfg["margin_fraction"])
+    rule = rule_from_mapping(dict(generation_config(dataset).get("labels", {})))
     saliency_weight = float(cfg["saliency_weight"])
     if saliency_weight > 0 and not any(r.get("saliency") for r in rows if r["split"] == "train"):
         raise DatasetError(f"saliency_weight={saliency_weight} needs reference heat maps, but no train row of {dataset / 'manifest.csv'} "
                            "names one (column 'saliency', as training.published writes); set saliency_weight=0")
-    splits = {name: load_split(dataset, rows, name, size, cfg.get(f"max_{name}_images"), interpolation, margin_fraction,
-                               int(cfg["load_workers"]), heat=saliency_weight > 0 and name == "train")
+    splits = {name: load_split(dataset, rows, name, int(cfg["input_size"]), cfg.get(f"max_{name}_images"), str(cfg["downscale"]),
+                               float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=saliency_weight > 0 and name == "train")
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
-    train_split, val_split = splits["train"], splits["val"]
-    render = {"margin_fraction": margin_fraction, "interpolation": interpolation}
+    return rows, rule, splits
+
+
+def _build_classifier(cfg: dict[str, Any], rule: Any, device: torch.device) -> tuple[torch.nn.Module, Classifier]:
+    """A B1 (from ``pretrained`` weights when given) and the classifier around it, with the checkpoint metadata."""
+    render = {"margin_fraction": float(cfg["margin_fraction"]), "interpolation": str(cfg["downscale"])}
     output_stride = int(cfg["output_stride"])
-    metadata = CheckpointMetadata(input_size=size, label_rule_version=rule.version, render=render, encoding=str(cfg["encoding"]),
-                                  output_stride=output_stride)
+    metadata = CheckpointMetadata(input_size=int(cfg["input_size"]), label_rule_version=rule.version, render=render,
+                                  encoding=str(cfg["encoding"]), output_stride=output_stride)
     model = build_model(output_stride=output_stride).to(device)
     if cfg["pretrained"]:
         _load_pretrained(model, str(cfg["pretrained"]), bool(cfg["pretrained_head"]))
     # NHWC convolutions: 29 instead of 23 training images/s on the 2-core CPU (B1, 128 px, batch 16).
     model = model.to(memory_format=torch.channels_last)
-    classifier = Classifier(module=model, metadata=metadata, weights_sha256="")
+    return model, Classifier(module=model, metadata=metadata, weights_sha256="")
+
+
+def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: Path) -> tuple[_Session, dict[str, Any]]:
+    """Data, model, optimiser, loss, batch sampling and tracking of a run, and its resume state (empty
+    for a fresh run; the model and optimiser are loaded from it)."""
+    rows, rule, splits = _load_data(cfg, dataset)
+    model, classifier = _build_classifier(cfg, rule, device)
+    train_split = splits["train"]
     optimizer = torch.optim.Adam(model.parameters(), lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
     counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
     weights = counts.sum() / (2 * counts) if cfg["balance"] == "class_weights" else np.ones(2)
     sampler = EpisodeBalancedSampler(train_split.rows, train_split.labels, float(cfg["late_weight"])) if cfg["balance"] == "episode" else None
     criterion = torch.nn.CrossEntropyLoss(weight=torch.tensor(weights, dtype=torch.float32, device=device))
-    batch = int(cfg["batch_size"])
-    steps_per_epoch = math.ceil(len(train_split.labels) / batch)
+    steps_per_epoch = math.ceil(len(train_split.labels) / int(cfg["batch_size"]))
     if cfg["max_steps_per_epoch"]:
         steps_per_epoch = min(steps_per_epoch, int(cfg["max_steps_per_epoch"]))
     state = _load_resume(out_dir, model, optimizer)
     tracker = _Tracker(cfg, out_dir, state.get("mlflow_run_id"))
-    from tqdm import tqdm
+    return _Session(cfg, device, dataset, out_dir, rows, splits, model, classifier, optimizer, criterion, sampler, steps_per_epoch,
+                    tracker), state
 
-    epoch, step_in_epoch, global_step = state.get("epoch", 0), state.get("step_in_epoch", 0), state.get("global_step", 0)
-    history, best_loss, bad_epochs = state.get("history", []), state.get("best_loss", math.inf), state.get("bad_epochs", 0)
-    stopped = state.get("stopped", False)
+
+def train(cfg: dict[str, Any]) -> Path | None:
+    """Train (or resume) and write the checkpoint ``cfg['checkpoint_out']``; returns its path.
+
+    ``max_minutes`` pauses the run where it is, mid-epoch: the resume state is saved, the best model so
+    far is evaluated and written, and the same command continues from that step. ``None`` when the
+    pause came before the first validation, so there is no model to write yet.
+    """
+    device = _set_up_torch(cfg)
+    dataset = Path(cfg["dataset_dir"]).expanduser().resolve()
+    out_dir = Path(cfg["output_dir"]).expanduser().resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    session, state = _session(cfg, device, dataset, out_dir)
+    progress = _Progress.resumed(state)
     # The budget counts this process's training time; a resumed run gets a fresh one.
     deadline = time.monotonic() + 60.0 * float(cfg["max_minutes"]) if cfg["max_minutes"] is not None else math.inf
-    while epoch < int(cfg["epochs"]) and not stopped:
-        order = np.random.default_rng([int(cfg["seed"]), epoch]).permutation(len(train_split.labels))
-        model.train()
-        running = state.get("running", [0.0, 0, 0]) if step_in_epoch else [0.0, 0, 0]
-        bar = tqdm(range(step_in_epoch, steps_per_epoch), desc=f"epoch {epoch + 1}/{cfg['epochs']}", unit="step",
-                   disable=not cfg["progress"], initial=step_in_epoch, total=steps_per_epoch)
-        t0 = time.perf_counter()
-        for step in bar:
-            step_rng = np.random.default_rng([int(cfg["seed"]), global_step])
-            idx = sampler.batch(batch, step_rng) if sampler else np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
-            augmented = augment(train_split.images[idx], step_rng, float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]),
-                                keep_walls, levels, None if train_split.heat is None else train_split.heat[idx])
-            images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
-            targets = torch.from_numpy(train_split.labels[idx]).to(device)
-            with autocast(cfg, device):
-                features = model.features(preprocess_batch(classifier, images, device).contiguous(memory_format=torch.channels_last))
-                logits = model.classifier(torch.flatten(model.avgpool(features), 1))
-            loss = criterion(logits.float(), targets)
-            if heat is not None:
-                cam = class_activation(features, model.classifier[-1].weight)
-                loss = loss + saliency_weight * distillation_loss(cam, heat, targets)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            global_step += 1
-            running = [running[0] + float(loss.item()) * len(idx), running[1] + int((logits.argmax(1) == targets).sum()), running[2] + len(idx)]
-            bar.set_postfix(loss=f"{running[0] / running[2]:.3f}", img_s=f"{(step + 1 - step_in_epoch) * batch / (time.perf_counter() - t0):.1f}")
-            out_of_time = time.monotonic() > deadline and step + 1 < steps_per_epoch
-            if global_step % int(cfg["save_every_steps"]) == 0 or out_of_time:
-                _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, step + 1, global_step, history, best_loss, bad_epochs, stopped),
-                                                         "running": running, "mlflow_run_id": tracker.run_id})
-            if out_of_time:
-                break
+    while progress.epoch < int(cfg["epochs"]) and not progress.stopped:
+        running = state.get("running", [0.0, 0, 0]) if progress.step_in_epoch else [0.0, 0, 0]
+        running, out_of_time = _train_epoch(session, progress, running, deadline)
         if out_of_time:
-            print(f"max_minutes={cfg['max_minutes']} reached at step {global_step}, inside epoch {epoch + 1}: stopping; "
-                  "rerun the same command to continue from here", flush=True)
+            print(f"max_minutes={cfg['max_minutes']} reached at step {progress.global_step}, inside epoch {progress.epoch + 1}: "
+                  "stopping; rerun the same command to continue from here", flush=True)
             break
-        val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, batch, device, criterion, autocast(cfg, device))
-        model.train()
-        record = {"epoch": epoch + 1, "step": global_step, "train_loss": running[0] / max(1, running[2]),
-                  "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss, "val_accuracy": val_acc}
-        history.append(record)
-        tracker.log_epoch(record)
-        print(json.dumps(record), flush=True)
-        if val_loss < best_loss:
-            best_loss, bad_epochs = val_loss, 0
-            torch.save(model.state_dict(), out_dir / BEST_FILE)
-            interim = {"steps": global_step, "epochs": len(history), "history": history, "interim": True,
-                       "val": binary_metrics(val_split.labels, val_p)}
-            _write_checkpoint(cfg, classifier, _summary(dataset, splits, rows), interim)
-        else:
-            bad_epochs += 1
-            stopped = bad_epochs >= int(cfg["patience"])
-        epoch, step_in_epoch = epoch + 1, 0
-        _save_resume(out_dir, model, optimizer, {**_resume_fields(epoch, 0, global_step, history, best_loss, bad_epochs, stopped),
-                                                 "mlflow_run_id": tracker.run_id})
+        _end_epoch(session, progress, running)
     if not (out_dir / BEST_FILE).is_file():
-        print(f"no validated model yet, so no checkpoint was written; rerun the same command to continue from step {global_step}", flush=True)
+        print(f"no validated model yet, so no checkpoint was written; rerun the same command to continue from step {progress.global_step}",
+              flush=True)
         return None
-    model.load_state_dict(torch.load(out_dir / BEST_FILE, map_location=device, weights_only=True))
-    return _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device)
+    session.model.load_state_dict(torch.load(out_dir / BEST_FILE, map_location=device, weights_only=True))
+    return _finish(cfg, session.classifier, session.splits, session.rows, dataset, out_dir, progress.history, progress.global_step,
+                   session.tracker, device)
+
+
+def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generator) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One optimiser step on the batch ``idx``, augmented with ``step_rng``; returns the loss, the logits and the targets."""
+    cfg, device, model, split = session.cfg, session.device, session.model, session.splits["train"]
+    interpolation = str(cfg["downscale"])
+    augmented = augment(split.images[idx], step_rng, float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]),
+                        interpolation in ("walls", "levels"), interpolation == "levels", None if split.heat is None else split.heat[idx])
+    images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
+    targets = torch.from_numpy(split.labels[idx]).to(device)
+    with autocast(cfg, device):
+        features = model.features(preprocess_batch(session.classifier, images, device).contiguous(memory_format=torch.channels_last))
+        logits = model.classifier(torch.flatten(model.avgpool(features), 1))
+    loss = session.criterion(logits.float(), targets)
+    if heat is not None:
+        cam = class_activation(features, model.classifier[-1].weight)
+        loss = loss + float(cfg["saliency_weight"]) * distillation_loss(cam, heat, targets)
+    session.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    session.optimizer.step()
+    return loss, logits, targets
+
+
+def _train_epoch(session: _Session, progress: _Progress, running: list[Any], deadline: float) -> tuple[list[Any], bool]:
+    """The steps of the current epoch from ``progress.step_in_epoch`` on, saving the resume state every
+    ``save_every_steps`` steps; stops early once ``deadline`` passes. Returns the running loss, hits and
+    count, and whether it ran out of time."""
+    from tqdm import tqdm
+
+    cfg, batch, steps, first = session.cfg, session.batch, session.steps_per_epoch, progress.step_in_epoch
+    order = np.random.default_rng([int(cfg["seed"]), progress.epoch]).permutation(len(session.splits["train"].labels))
+    session.model.train()
+    bar = tqdm(range(first, steps), desc=f"epoch {progress.epoch + 1}/{cfg['epochs']}", unit="step",
+               disable=not cfg["progress"], initial=first, total=steps)
+    t0 = time.perf_counter()
+    out_of_time = False
+    for step in bar:
+        step_rng = np.random.default_rng([int(cfg["seed"]), progress.global_step])
+        idx = session.sampler.batch(batch, step_rng) if session.sampler else np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
+        loss, logits, targets = _train_step(session, idx, step_rng)
+        progress.global_step += 1
+        running = [running[0] + float(loss.item()) * len(idx), running[1] + int((logits.argmax(1) == targets).sum()), running[2] + len(idx)]
+        bar.set_postfix(loss=f"{running[0] / running[2]:.3f}", img_s=f"{(step + 1 - first) * batch / (time.perf_counter() - t0):.1f}")
+        out_of_time = time.monotonic() > deadline and step + 1 < steps
+        if progress.global_step % int(cfg["save_every_steps"]) == 0 or out_of_time:
+            _save_resume(session.out_dir, session.model, session.optimizer,
+                         {**progress.fields(step + 1), "running": running, "mlflow_run_id": session.tracker.run_id})
+        if out_of_time:
+            break
+    return running, out_of_time
+
+
+def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> None:
+    """Validate, log the epoch, keep the best model (an interim checkpoint) or count towards early
+    stopping, and save the resume state at the start of the next epoch."""
+    cfg, device, classifier, val_split = session.cfg, session.device, session.classifier, session.splits["val"]
+    val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, session.batch, device, session.criterion, autocast(cfg, device))
+    session.model.train()
+    record = {"epoch": progress.epoch + 1, "step": progress.global_step, "train_loss": running[0] / max(1, running[2]),
+              "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss, "val_accuracy": val_acc}
+    progress.history.append(record)
+    session.tracker.log_epoch(record)
+    print(json.dumps(record), flush=True)
+    if val_loss < progress.best_loss:
+        progress.best_loss, progress.bad_epochs = val_loss, 0
+        torch.save(session.model.state_dict(), session.out_dir / BEST_FILE)
+        interim = {"steps": progress.global_step, "epochs": len(progress.history), "history": progress.history, "interim": True,
+                   "val": binary_metrics(val_split.labels, val_p)}
+        _write_checkpoint(cfg, classifier, _summary(session.dataset, session.splits, session.rows), interim)
+    else:
+        progress.bad_epochs += 1
+        progress.stopped = progress.bad_epochs >= int(cfg["patience"])
+    progress.epoch, progress.step_in_epoch = progress.epoch + 1, 0
+    _save_resume(session.out_dir, session.model, session.optimizer, {**progress.fields(0), "mlflow_run_id": session.tracker.run_id})
 
 
 def _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device) -> Path:  # noqa: PLR0913
