@@ -12,7 +12,8 @@
 # `run` keeps to BUDGET_S seconds (default 540, inside the 10-minute limit of one device command):
 # training gets what generation leaves, minus EVAL_S for the final evaluation. DEVICE=cpu and
 # GENERATE=generate_tiny EVAL_SPLIT=val (its data set has no test split) give a smoke run of the same
-# steps on a machine without a GPU.
+# steps on a machine without a GPU. DATA is where the data set is generated (default training_runs/gpu_data,
+# beside the results and outside $OUT).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 site=.gpu_site
@@ -28,7 +29,7 @@ prepare() {
 }
 
 run() {
-    local start out cores left_s python=${PYTHON:-python3} data=${DATA:-/tmp/termination}
+    local start out cores left_s python=${PYTHON:-python3} data=${DATA:-training_runs/gpu_data}
     start=$(date +%s)
     out=${OUT:-training_runs/gpu}
     cores=$(nproc)

@@ -1,8 +1,8 @@
 """P(explored) along one real exploration run: a folder of map snapshots in run order → CSV and plot.
 
-``python -m training.sequence DIR [--checkpoint C] [--out O]``. Used for the Intel sequence of
-``/work/shared/maps/real_sequences``: P(explored) should rise along the run and the last snapshots
-should read as explored.
+``python -m training.sequence DIR [--checkpoint C] [--out O]``, for instance on the snapshots of the
+Intel Research Lab run: P(explored) should rise along the run and the last snapshots should read as
+explored.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import csv
 from pathlib import Path
 
 import numpy as np
-
 
 
 def sequence_probabilities(folder: Path, checkpoint: Path | None = None) -> list[tuple[str, float]]:
