@@ -22,6 +22,7 @@ run: install
 	$(BIN)/explorekit run +experiment=default
 
 test: install
+	$(BIN)/ruff check explorekit plugins training benchmarks tests
 	$(BIN)/python -m pytest -q
 
 bench: install

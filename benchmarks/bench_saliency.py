@@ -1,4 +1,5 @@
-"""ms per saliency map at 500×500 on this CPU: pytorch-grad-cam Grad-CAM, Grad-CAM++ and the forward-only fast path (frozen TorchScript, the default, and eager).
+"""ms per saliency map at 500×500 on this CPU: pytorch-grad-cam Grad-CAM, Grad-CAM++ and the forward-only
+fast path (frozen TorchScript, the default, and eager).
 
 All four run in one process on the same model and the same input (a rendered, partially explored
 bundled map), interleaved round by round so that background load hits them alike; the median of
@@ -34,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
 
 
-def partial_map() -> "OccupancyGrid":
+def partial_map() -> OccupancyGrid:
     """The bundled KTH map 50052750 seen within 15 m of its middle free cell (0.1 m cells)."""
     from explorekit.grid import CellState, OccupancyGrid
 
@@ -49,7 +50,7 @@ def partial_map() -> "OccupancyGrid":
     return OccupancyGrid(data, 0.1)
 
 
-def classifier(size: int) -> tuple["Classifier", str]:
+def classifier(size: int) -> tuple[Classifier, str]:
     """The trained checkpoint when it exists at this size, else a seeded untrained B1 with calibrated BatchNorm."""
     import torch
 

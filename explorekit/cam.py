@@ -2,11 +2,11 @@
 
 Two ways to a Grad-CAM heatmap of the ``not-explored`` class:
 
-* ``fast_gradcam`` — forward only, by default through a frozen TorchScript copy of the features. When the target layer is the last feature block and the net
-  ends in global average pooling → (dropout) → linear, d logit_c / d A_k(i, j) = w_{c,k} / (H·W)
-  at every pixel, so Grad-CAM's channel weights are w_{c,k} / (H·W) and Grad-CAM equals CAM:
-  ReLU(Σ_k w_{c,k} A_k / (H·W)). ``normalise_like_library`` then scales and resizes it exactly as
-  pytorch-grad-cam does, so the two agree to float rounding.
+* ``fast_gradcam`` — forward only, by default through a frozen TorchScript copy of the features.
+  When the target layer is the last feature block and the net ends in global average pooling →
+  (dropout) → linear, d logit_c / d A_k(i, j) = w_{c,k} / (H·W) at every pixel, so Grad-CAM's channel
+  weights are w_{c,k} / (H·W) and Grad-CAM equals CAM: ReLU(Σ_k w_{c,k} A_k / (H·W)).
+  ``normalise_like_library`` then scales and resizes it exactly as pytorch-grad-cam does, so the two agree to float rounding.
 * ``library_cam`` — pytorch-grad-cam's ``GradCAM`` or ``GradCAMPlusPlus`` (forward + backward) on
   any target layer.
 
@@ -63,7 +63,7 @@ class ClassifierSaliencyMap(SaliencyMap):
     reused: bool = False
 
     @classmethod
-    def tag(cls, base: SaliencyMap, *, weights_sha256: str, grid_digest: str, reused: bool = False) -> "ClassifierSaliencyMap":
+    def tag(cls, base: SaliencyMap, *, weights_sha256: str, grid_digest: str, reused: bool = False) -> ClassifierSaliencyMap:
         """``base`` with the classifier tags added (its p_explored kept)."""
         values = {f.name: getattr(base, f.name) for f in fields(SaliencyMap)}
         return cls(**values, weights_sha256=weights_sha256, grid_digest=grid_digest, reused=reused)

@@ -76,7 +76,8 @@ class ProgressLines:
     @hookimpl
     def explorekit_decision(self, record: DecisionRecord) -> None:
         if record.coverage >= self.next:
-            print(f"{self.label}: coverage {100 * record.coverage:.0f}% at sim {record.time_s:.0f} s (decision {record.decision})", flush=True)
+            print(f"{self.label}: coverage {100 * record.coverage:.0f}% at sim {record.time_s:.0f} s (decision {record.decision})",
+                  flush=True)
             while self.next <= record.coverage:
                 self.next += self.step
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
@@ -73,7 +73,7 @@ class ClassifierSettings:
     ``${classifier.checkpoint}``, so one key selects the network for both and a decision runs it once.
     """
 
-    checkpoint: Optional[str] = None
+    checkpoint: str | None = None
 
 
 @dataclass
@@ -91,8 +91,8 @@ class ExplorekitSchema:
     tracking: Any = field(default_factory=dict)
     frontiers: FrontierSettings = field(default_factory=FrontierSettings)
     runner: RunnerSettings = field(default_factory=RunnerSettings)
-    output_dir: Optional[str] = None
-    label: Optional[str] = None
+    output_dir: str | None = None
+    label: str | None = None
 
 
 ConfigStore.instance().store(name="explorekit_schema", node=ExplorekitSchema)

@@ -22,7 +22,7 @@ import torch
 
 from explorekit.model import Classifier
 
-_FROZEN: "weakref.WeakKeyDictionary[Classifier, dict[tuple[int, ...], torch.jit.ScriptModule]]" = weakref.WeakKeyDictionary()
+_FROZEN: weakref.WeakKeyDictionary[Classifier, dict[tuple[int, ...], torch.jit.ScriptModule]] = weakref.WeakKeyDictionary()
 
 
 def frozen_features(classifier: Classifier, example: torch.Tensor) -> torch.jit.ScriptModule:

@@ -90,7 +90,7 @@ class OccupancyGrid:
     def in_bounds(self, row: int, col: int) -> bool:
         return 0 <= row < self.data.shape[0] and 0 <= col < self.data.shape[1]
 
-    def with_data(self, data: np.ndarray) -> "OccupancyGrid":
+    def with_data(self, data: np.ndarray) -> OccupancyGrid:
         """A grid with the same geometry and other cell values."""
         return OccupancyGrid(data, self.resolution_m, self.origin)
 

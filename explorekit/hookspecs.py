@@ -51,15 +51,15 @@ def explorekit_run_start(run_info: dict[str, Any], output_dir: Path) -> None:
 
 
 @hookspec
-def explorekit_scan(event: "ScanEvent") -> None:
+def explorekit_scan(event: ScanEvent) -> None:
     """Called after every integrated scan. ``event.known`` is the live grid: copy it to keep it."""
 
 
 @hookspec
-def explorekit_decision(record: "DecisionRecord") -> None:
+def explorekit_decision(record: DecisionRecord) -> None:
     """Called after every decision with its terms, the chosen goal and the coverage reached."""
 
 
 @hookspec
-def explorekit_run_end(result: "RunResult", output_dir: Path) -> None:
+def explorekit_run_end(result: RunResult, output_dir: Path) -> None:
     """Called once after an episode ended and its result files are on disk."""

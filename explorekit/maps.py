@@ -240,7 +240,8 @@ def validate_start(
     row, col = grid.world_to_cell(start.x, start.y)
     where = f"start pose ({start.x:.2f}, {start.y:.2f}) m on map {gt.map_id!r}"
     if not grid.in_bounds(row, col):
-        raise StartPoseError(f"{where} lies outside the map ({grid.shape[1] * grid.resolution_m:.1f} × {grid.shape[0] * grid.resolution_m:.1f} m)")
+        width_m, height_m = grid.shape[1] * grid.resolution_m, grid.shape[0] * grid.resolution_m
+        raise StartPoseError(f"{where} lies outside the map ({width_m:.1f} × {height_m:.1f} m)")
     if grid.data[row, col] == CellState.OCCUPIED:
         raise StartPoseError(f"{where} lies in an obstacle")
     if grid.data[row, col] != CellState.FREE:

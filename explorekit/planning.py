@@ -13,7 +13,6 @@ import math
 import numba
 import numpy as np
 
-
 SQRT2 = math.sqrt(2.0)
 _NEIGHBOURS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)], dtype=np.int64)
 _COSTS = np.array([1.0, 1.0, 1.0, 1.0, SQRT2, SQRT2, SQRT2, SQRT2])

@@ -7,8 +7,8 @@ components by name; the runner builds them from their config section.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, runtime_checkable
 
 import numpy as np
@@ -56,10 +56,10 @@ class DecisionContext:
     ground_truth: OccupancyGrid
     pose: Pose2D
     robot_cell: tuple[int, int]
-    frontiers: list["Frontier"]
+    frontiers: list[Frontier]
     distances_m: np.ndarray
-    saliency: "SaliencyMap | None"
-    lidar: "LidarConfig"
+    saliency: SaliencyMap | None
+    lidar: LidarConfig
     time_s: float
     decision: int
     rng: np.random.Generator
@@ -71,12 +71,12 @@ class DecisionState:
 
     known: OccupancyGrid
     pose: Pose2D
-    frontiers: list["Frontier"]
+    frontiers: list[Frontier]
     time_s: float
     distance_m: float
     coverage: float
     decision: int
-    saliency: "SaliencyMap | None" = None
+    saliency: SaliencyMap | None = None
 
 
 @dataclass(frozen=True)
@@ -166,7 +166,7 @@ class SaliencyProvider(Protocol):
     name: ClassVar[str]
     Config: ClassVar[type]
 
-    def compute(self, known: OccupancyGrid) -> "SaliencyMap | None": ...
+    def compute(self, known: OccupancyGrid) -> SaliencyMap | None: ...
 
 
 @runtime_checkable
@@ -221,4 +221,4 @@ class MapSource(Protocol):
     name: ClassVar[str]
     Config: ClassVar[type]
 
-    def load(self) -> "GroundTruthMap": ...
+    def load(self) -> GroundTruthMap: ...

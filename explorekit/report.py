@@ -64,7 +64,8 @@ def load_runs(uri: str, experiment: str, sweep_id: str | None = None) -> list[Ru
     if sweep_id is not None:
         runs = [r for r in runs if r.data.tags.get("sweep_id") == sweep_id]
         if not runs:
-            sweeps = sorted({r.data.tags.get("sweep_id", "") for r in with_retries(lambda: client.search_runs([found.experiment_id]))} - {""})
+            every_run = with_retries(lambda: client.search_runs([found.experiment_id]))
+            sweeps = sorted({r.data.tags.get("sweep_id", "") for r in every_run} - {""})
             raise ReportError(f"sweep {sweep_id!r} has no runs in experiment {experiment!r}; sweeps there: {', '.join(sweeps) or '(none)'}")
     rows = []
     for run in runs:
@@ -151,7 +152,8 @@ def to_markdown(table: Table, paper: PaperTable) -> str:
               "***bold italic***: best overall in the environment. —: no run reached it (A_x) or no trigger (T̄).",
               "", _paper_note()]
     if table.failed:
-        lines += ["", f"Failed jobs ({len(table.failed)}): " + ", ".join(f"{r.map_id}/{r.label}/seed {r.seed} ({r.run_id})" for r in table.failed)]
+        failed = ", ".join(f"{r.map_id}/{r.label}/seed {r.seed} ({r.run_id})" for r in table.failed)
+        lines += ["", f"Failed jobs ({len(table.failed)}): " + failed]
     return "\n".join(lines + ["", *change_markdown(table, paper)]) + "\n"
 
 

@@ -241,7 +241,8 @@ def check_strategy(cls: type, config: Any = None, *, map_id: str = DEFAULT_MAP, 
     who = _who("strategy", cls)
     config = _config(cls, config, who)
     first, second = (_build(lambda: cls(config), who, "cls(config)") for _ in range(2))
-    _require(is_scorable(first), who, "strategy.protocol", f"{type(first).__name__} has {sorted(a for a in dir(first) if not a.startswith('_'))}")
+    public = sorted(a for a in dir(first) if not a.startswith("_"))
+    _require(is_scorable(first), who, "strategy.protocol", f"{type(first).__name__} has {public}")
     probe = (_UtilityProbe if isinstance(first, UtilityStrategy) else _GainProbe)(first, second, who)
     spec = _spec(map_id, strategy=Selection(cls.name, cls, config))
     episode = _run(spec, replace(_components(spec, who), strategy=probe), decisions, who, "strategy")
@@ -312,7 +313,8 @@ class _CriterionProbe:
         first = self.verdict(self.first, state)
         _require(_state_digest(state) == before, self.who, "termination.read_only", "check(state) changed the state")
         second = self.verdict(self.second, state)
-        _require(first == second, self.who, "termination.deterministic", f"(verdict, score) {first} and {second} at decision {state.decision}")
+        _require(first == second, self.who, "termination.deterministic",
+                 f"(verdict, score) {first} and {second} at decision {state.decision}")
         self.last_state = state
         if hasattr(self, "last_score"):
             self.last_score = first[1]

@@ -24,7 +24,7 @@ class ImageTransform:
     size: tuple[int, int]
 
     @classmethod
-    def identity(cls, shape: tuple[int, int]) -> "ImageTransform":
+    def identity(cls, shape: tuple[int, int]) -> ImageTransform:
         """The transform of an image that is the grid itself, pixel for cell."""
         return cls(0.0, 0.0, 1.0, (int(shape[0]), int(shape[1])))
 

@@ -7,8 +7,8 @@ import copy
 import numpy as np
 import pytest
 import torch
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 
+from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 from explorekit.cam import CamError, fast_gradcam, fast_path_problem, library_cam, resolve_layer
 from explorekit.frozen_features import frozen_features
 from explorekit.model import load_checkpoint

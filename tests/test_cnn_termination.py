@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 import torch
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 
+from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 from explorekit.grid import Pose2D
 from explorekit.protocols import DecisionState
 from explorekit.saliency import make_saliency_map

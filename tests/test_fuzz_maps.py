@@ -57,7 +57,8 @@ def test_wrong_types_and_values_for_each_key(tmp_path, key, value):
 
 
 @SETTINGS
-@given(missing=st.sets(st.sampled_from(sorted(GOOD)), min_size=1), extra=st.dictionaries(st.text(min_size=1, max_size=8), st.integers(), max_size=2))
+@given(missing=st.sets(st.sampled_from(sorted(GOOD)), min_size=1),
+       extra=st.dictionaries(st.text(min_size=1, max_size=8), st.integers(), max_size=2))
 def test_missing_and_extra_keys(tmp_path, missing, extra):
     doc = {k: v for k, v in GOOD.items() if k not in missing}
     doc.update({k: v for k, v in extra.items() if k not in GOOD})

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 
+from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 from explorekit.frontiers import frontier_mask
 from explorekit.input_encoding import encode
 from explorekit.model import CheckpointError, CheckpointMetadata, load_checkpoint

@@ -94,6 +94,10 @@ class Plugin:
         return [BadProvider]
 
 
+# The test strategies take no options: the built-in strategy section's keys are dropped.
+TEST_STRATEGY = ["~strategy.alpha", "~strategy.ig_beams"]
+
+
 @pytest.fixture(scope="module")
 def registry():
     return build_registry(make_manager(extra_plugins=(Plugin(),)))
@@ -102,11 +106,11 @@ def registry():
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        (["strategy.name=raises", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'raises' raised RuntimeError: boom in my strategy"),
-        (["strategy.name=wrong_length", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'wrong_length' returned information_gain of shape"),
-        (["strategy.name=nan_gain", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'nan_gain' returned a non-finite information_gain"),
-        (["strategy.name=wrong_type", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'wrong_type' returned information_gain of type str"),
-        (["strategy.name=bad_alpha", "~strategy.alpha", "~strategy.ig_beams"], "strategy 'bad_alpha' has alpha -1.0, expected a number in [0, 1]"),
+        ([*TEST_STRATEGY, "strategy.name=raises"], "strategy 'raises' raised RuntimeError: boom in my strategy"),
+        ([*TEST_STRATEGY, "strategy.name=wrong_length"], "strategy 'wrong_length' returned information_gain of shape"),
+        ([*TEST_STRATEGY, "strategy.name=nan_gain"], "strategy 'nan_gain' returned a non-finite information_gain"),
+        ([*TEST_STRATEGY, "strategy.name=wrong_type"], "strategy 'wrong_type' returned information_gain of type str"),
+        ([*TEST_STRATEGY, "strategy.name=bad_alpha"], "strategy 'bad_alpha' has alpha -1.0, expected a number in [0, 1]"),
         (["saliency.name=bad_provider", "+saliency.kind=nan"], "saliency provider 'bad_provider' returned NaN"),
         (["saliency.name=bad_provider", "+saliency.kind=shape"], "saliency provider 'bad_provider' returned a heatmap of shape (3, 3)"),
         (["saliency.name=bad_provider", "+saliency.kind=range"], "saliency provider 'bad_provider' returned heat outside [0, 1]"),

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import torch
 import torchvision
-from cnn_fixtures import calibrated_state_dict, kth_grid, make_checkpoint, partially_known
 
+from cnn_fixtures import calibrated_state_dict, kth_grid, make_checkpoint, partially_known
 from explorekit.model import (
+    CHECKPOINT_FORMAT,
     CLASS_NAMES,
     DEFAULT_CHECKPOINT,
-    CHECKPOINT_FORMAT,
     CheckpointError,
     CheckpointMetadata,
     build_model,

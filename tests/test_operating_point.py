@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 
+from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 from explorekit.model import load_checkpoint
 from explorekit.render import render_grid
 from training.operating_point import fold_margin, lowest_threshold

@@ -5,9 +5,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from cnn_fixtures import kth_grid, partially_known
 from matplotlib.figure import Figure
 
+from cnn_fixtures import kth_grid, partially_known
 from explorekit.overlays import areas_overlay, frontiers_overlay, heatmap_overlay, saliency_panels, save_png, show_overlay
 from explorekit.render import render_grid
 from explorekit.saliency import make_saliency_map

@@ -7,11 +7,9 @@ import sys
 import textwrap
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
 
 import pytest
 
-from conftest import REPO
 from explorekit.hookspecs import hookimpl
 from explorekit.plugins import KIND_HOOKS, PluginError, build_registry, make_manager
 from explorekit_strategies.information_gain import NearestFrontier

@@ -23,12 +23,12 @@ from training.predict import (
     find_map_files,
     heat_in_source,
     heat_to_grey,
-    main as predict_main,
     new_output_dir,
     not_explored_cam,
     saliency_agreement,
     snapshot_runs,
 )
+from training.predict import main as predict_main
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "maps"
 SEQUENCES = SHARED / "real_sequences"

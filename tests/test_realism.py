@@ -13,8 +13,16 @@ from explorekit.grid import CellState, OccupancyGrid
 from explorekit.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, frame_map_image, known_box, published_format, snap_levels
 from training.conf_io import load_config
 from training.generate import generate
-from training.realism import (REAL_METRES_PER_PIXEL, compare, generated_images, image_stats, published_metres_per_pixel,
-                              real_images, unknown_specks, wall_runs)
+from training.realism import (
+    REAL_METRES_PER_PIXEL,
+    compare,
+    generated_images,
+    image_stats,
+    published_metres_per_pixel,
+    real_images,
+    unknown_specks,
+    wall_runs,
+)
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences"
 needs_real = pytest.mark.skipif(not REAL.is_dir(), reason=f"the real snapshots are not at {REAL} (shared/ beside the repository)")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from cnn_fixtures import kth_grid, partially_known
 
+from cnn_fixtures import kth_grid, partially_known
 from explorekit.grid import CellState, OccupancyGrid
 from explorekit.render import (
     FREE_GREY,

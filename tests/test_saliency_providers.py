@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 import torch
-from cnn_fixtures import REPO, kth_grid, make_checkpoint, partially_known
 
+from cnn_fixtures import REPO, kth_grid, make_checkpoint, partially_known
 from explorekit.cam import CamError, ClassifierSaliencyMap
 from explorekit.model import CheckpointError
 from explorekit.render import grid_digest, render_grid

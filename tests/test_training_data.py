@@ -36,7 +36,9 @@ def test_zoom_out_shrinks_the_map_onto_an_unknown_canvas():
 def test_procedural_sets_are_named_groups_with_their_own_options():
     section = {"procedural": 2, "procedural_sets": [{"name": "long", "count": 3, "seed_start": 10, "options": {"min_side_m": 14.0}}]}
     buildings = buildings_of("train", section, 0, 0.0)
-    assert [b.building_id for b in buildings] == ["procedural_0", "procedural_1", "procedural_long_10", "procedural_long_11", "procedural_long_12"]
+    assert [b.building_id for b in buildings] == ["procedural_0", "procedural_1", "procedural_long_10", "procedural_long_11",
+                                                  "procedural_long_12"]
     assert buildings[2].options == (("min_side_m", 14.0),) and buildings[0].options == ()
-    (small,) = buildings_of("train", {"procedural_sets": [{"name": "x", "count": 1, "options": {"min_side_m": 14.0, "max_side_m": 16.0}}]}, 0, 0.0)
+    small_set = {"name": "x", "count": 1, "options": {"min_side_m": 14.0, "max_side_m": 16.0}}
+    (small,) = buildings_of("train", {"procedural_sets": [small_set]}, 0, 0.0)
     assert max(small.load({}).grid.shape) <= (16.0 + 2 * 5.0) / 0.1 + 4  # a side of at most 16 m plus the 5 m margins

@@ -15,7 +15,8 @@ from explorekit.model import CheckpointMetadata, build_model, load_checkpoint, s
 from explorekit.validation import ConfigError
 from training.conf_io import load_config
 from training.data import DatasetError
-from training.evaluate import EvaluationError, evaluate_termination, main as evaluate_main
+from training.evaluate import EvaluationError, evaluate_termination
+from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.labels import LABEL_RULE_VERSION
 from training.train import preprocess_batch, train

@@ -135,8 +135,9 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
 
     Tiles (``tiles``: ``size_cells``, ``stride_cells``) are cut from the split's own KTH plans when
     its ``kth_tile_runs`` is positive. ``procedural_sets`` adds named groups of procedural buildings
-    with their own options (``procedural_<name>_<seed>``). Procedural seeds are ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never
-    share a seed; a deterministic ``rotated_fraction`` of them is turned by a seed-derived angle.
+    with their own options (``procedural_<name>_<seed>``). Procedural seeds are
+    ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never share a seed; a
+    deterministic ``rotated_fraction`` of them is turned by a seed-derived angle.
     """
     out = [Building(b, split, "kth") for b in section.get("kth", [])]
     if tiles and int(section.get("kth_tile_runs", 0)) > 0:

@@ -58,9 +58,11 @@ def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
                       f"the lowest threshold at which at most {point['max_val_false_explored']:.1%} of the val not-explored maps "
                       f"read as explored, folded into the head's bias (logit shift {point['logit_margin']:.2f}); "
                       "every metric here is at P(explored) ≥ 0.5 of the folded head."]
-    lines += ["", "Training history (per epoch):", "", "| epoch | step | train loss | train acc | val loss | val acc |", "|---|---|---|---|---|---|"]
+    lines += ["", "Training history (per epoch):", "", "| epoch | step | train loss | train acc | val loss | val acc |",
+              "|---|---|---|---|---|---|"]
     for h in metrics["history"]:
-        lines.append(f"| {h['epoch']} | {h['step']} | {h['train_loss']:.3f} | {h['train_accuracy']:.3f} | {h['val_loss']:.3f} | {h['val_accuracy']:.3f} |")
+        lines.append(f"| {h['epoch']} | {h['step']} | {h['train_loss']:.3f} | {h['train_accuracy']:.3f} | {h['val_loss']:.3f} "
+                     f"| {h['val_accuracy']:.3f} |")
     sequence = run_dir / "intel" / "sequence.csv"
     if sequence.is_file():
         with sequence.open() as handle:

@@ -25,9 +25,10 @@ import re
 import sys
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -168,7 +169,7 @@ def _group_label(folder: Path, labels: dict[Path, str]) -> str:
     return labels[key]
 
 
-def frame_files(classifier: "Classifier", paths: Sequence[Path]) -> FramedImages:
+def frame_files(classifier: Classifier, paths: Sequence[Path]) -> FramedImages:
     """Read every image file and frame it as ``classifier``'s input (``Classifier.frame``).
 
     Reads them all before any is scored; raises ``TerminationInputError`` listing every file that
@@ -193,7 +194,7 @@ def frame_files(classifier: "Classifier", paths: Sequence[Path]) -> FramedImages
     return FramedImages(images, transforms, shapes)
 
 
-def p_explored(classifier: "Classifier", images: np.ndarray, batch_size: int = 16) -> np.ndarray:
+def p_explored(classifier: Classifier, images: np.ndarray, batch_size: int = 16) -> np.ndarray:
     """P(explored) of every model input, forward only, in batches on the CPU."""
     import torch
 
@@ -204,7 +205,7 @@ def p_explored(classifier: "Classifier", images: np.ndarray, batch_size: int = 1
     return predict(classifier, images, batch_size, torch.device("cpu"))
 
 
-def not_explored_cam(classifier: "Classifier", image: np.ndarray) -> "CamResult":
+def not_explored_cam(classifier: Classifier, image: np.ndarray) -> CamResult:
     """The ``not-explored`` Grad-CAM of one model input (in [0, 1], input size) and P(explored) of the same pass.
 
     The forward-only CAM where it equals Grad-CAM (``explorekit.cam.fast_path_problem``), else the

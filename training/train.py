@@ -2,9 +2,9 @@
 
 ``python -m training.train [overrides]`` (config ``training/conf/train.yaml``). Adam, class-weighted
 cross entropy or episode-balanced batches (``training.sampling``), 90° rotation, flip and zoom-out
-augmentation, early stopping on validation loss. A resume state is saved every ``save_every_steps`` steps and after every epoch in ``output_dir``; rerunning the same
-command continues from it and reaches the same step count as an uninterrupted run. The best
-validation model is written as an ``explorekit.model`` checkpoint with the label-rule version, the
+augmentation, early stopping on validation loss. A resume state is saved every ``save_every_steps`` steps and
+after every epoch in ``output_dir``; rerunning the same command continues from it and reaches the same step
+count as an uninterrupted run. The best validation model is written as an ``explorekit.model`` checkpoint with the label-rule version, the
 training-data summary and the validation and test (held-out buildings) metrics. MLflow receives the
 curves, the confusion matrix, ROC and PR figures, and the manifest; the checkpoint is written first,
 so a tracking failure loses nothing.
@@ -128,18 +128,18 @@ def _load_pretrained(model: torch.nn.Module, path: str, keep_head: bool) -> None
 
 
 def logits(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
-           cast: Any = contextlib.nullcontext()) -> torch.Tensor:
+           cast: Any = None) -> torch.Tensor:
     """The network's two logits for every image ``[N, 2]`` (fp32, CPU), in batches, forward only (under ``cast``)."""
     module = classifier.module.eval()
     out = []
-    with torch.inference_mode(), cast:
+    with torch.inference_mode(), contextlib.nullcontext() if cast is None else cast:
         for start in range(0, len(images), batch_size):
             out.append(module(preprocess_batch(classifier, images[start : start + batch_size], device)).float().cpu())
     return torch.cat(out) if out else torch.zeros((0, 2))
 
 
 def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
-            cast: Any = contextlib.nullcontext()) -> np.ndarray:
+            cast: Any = None) -> np.ndarray:
     """P(explored) for every image, in batches, forward only (under ``cast``, e.g. ``autocast``)."""
     return torch.softmax(logits(classifier, images, batch_size, device, cast), dim=1)[:, 1].numpy()
 
@@ -267,7 +267,8 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     optimizer = torch.optim.Adam(model.parameters(), lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
     counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
     weights = counts.sum() / (2 * counts) if cfg["balance"] == "class_weights" else np.ones(2)
-    sampler = EpisodeBalancedSampler(train_split.rows, train_split.labels, float(cfg["late_weight"])) if cfg["balance"] == "episode" else None
+    episode = cfg["balance"] == "episode"
+    sampler = EpisodeBalancedSampler(train_split.rows, train_split.labels, float(cfg["late_weight"])) if episode else None
     criterion = torch.nn.CrossEntropyLoss(weight=torch.tensor(weights, dtype=torch.float32, device=device))
     steps_per_epoch = math.ceil(len(train_split.labels) / int(cfg["batch_size"]))
     if cfg["max_steps_per_epoch"]:
@@ -346,7 +347,10 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
     out_of_time = False
     for step in bar:
         step_rng = np.random.default_rng([int(cfg["seed"]), progress.global_step])
-        idx = session.sampler.batch(batch, step_rng) if session.sampler else np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
+        if session.sampler:
+            idx = session.sampler.batch(batch, step_rng)
+        else:
+            idx = np.take(order, range(step * batch, (step + 1) * batch), mode="wrap")
         loss, logits, targets = _train_step(session, idx, step_rng)
         progress.global_step += 1
         running = [running[0] + float(loss.item()) * len(idx), running[1] + int((logits.argmax(1) == targets).sum()), running[2] + len(idx)]

@@ -14,7 +14,8 @@ DATA = Path(__file__).parent / "data"
 
 def bundled_maps() -> dict[str, Path]:
     """Every bundled map id and its YAML file: ``kth_50052750`` → data/kth/50052750.yaml."""
-    return {f"{folder.name}_{yaml.stem}": yaml for folder in sorted(DATA.iterdir()) if folder.is_dir() for yaml in sorted(folder.glob("*.yaml"))}
+    folders = [folder for folder in sorted(DATA.iterdir()) if folder.is_dir()]
+    return {f"{folder.name}_{yaml.stem}": yaml for folder in folders for yaml in sorted(folder.glob("*.yaml"))}
 
 
 class BundledMap:
@@ -31,7 +32,7 @@ class BundledMap:
             if self.id not in known:
                 raise ConfigError(f"map.id={self.id!r} is not a bundled map; bundled maps: {', '.join(sorted(known))}")
 
-    def __init__(self, config: "BundledMap.Config") -> None:
+    def __init__(self, config: BundledMap.Config) -> None:
         self.config = config
 
     def load(self) -> GroundTruthMap:
@@ -56,7 +57,7 @@ class MapServerFolder:
             if not self.path:
                 raise ConfigError("map.path is required for map source 'map_server': give the map's YAML file")
 
-    def __init__(self, config: "MapServerFolder.Config") -> None:
+    def __init__(self, config: MapServerFolder.Config) -> None:
         self.config = config
 
     def load(self) -> GroundTruthMap:

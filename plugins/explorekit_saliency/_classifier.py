@@ -63,7 +63,7 @@ class ClassifierSaliencyBase:
 
         self.config = config
         self.seed = seed
-        self.classifier: "Classifier | None" = get_classifier(config.checkpoint) if use_classifier else None
+        self.classifier: Classifier | None = get_classifier(config.checkpoint) if use_classifier else None
         trained_size = self.classifier.input_size if self.classifier else None
         self.image_size: int = config.image_size or trained_size or DEFAULT_SIZE
         if trained_size is not None and self.image_size != trained_size:
@@ -73,10 +73,10 @@ class ClassifierSaliencyBase:
             )
         self._calls = 0
         self._last: SaliencyMap | None = None
-        self._last_not_explored: "ClassifierSaliencyMap | None" = None
+        self._last_not_explored: ClassifierSaliencyMap | None = None
         self._reference: np.ndarray | None = None
 
-    def _cam(self, rendered: RenderedMap) -> "CamResult":
+    def _cam(self, rendered: RenderedMap) -> CamResult:
         raise NotImplementedError
 
     def render(self, known: OccupancyGrid) -> RenderedMap:

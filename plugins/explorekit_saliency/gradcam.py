@@ -38,7 +38,7 @@ class GradCamSaliency(ClassifierSaliencyBase):
             super().__post_init__()
             check_choice("saliency.impl", self.impl, IMPLS)
 
-    def __init__(self, config: "GradCamSaliency.Config", *, seed: int = 0) -> None:
+    def __init__(self, config: GradCamSaliency.Config, *, seed: int = 0) -> None:
         from explorekit.cam import CamError, fast_path_problem, resolve_layer
 
         super().__init__(config, seed=seed)
@@ -48,7 +48,7 @@ class GradCamSaliency(ClassifierSaliencyBase):
             raise CamError(f"saliency.impl=fast is not exact for target_layer={config.target_layer!r}: {problem}")
         self.uses_fast_path = problem is None and config.impl != "pytorch_grad_cam"
 
-    def _cam(self, rendered: RenderedMap) -> "CamResult":
+    def _cam(self, rendered: RenderedMap) -> CamResult:
         from explorekit.cam import fast_gradcam, library_cam
 
         x = self.classifier.preprocess(rendered.image)
@@ -66,13 +66,13 @@ class GradCamPlusPlusSaliency(ClassifierSaliencyBase):
     class Config(ClassifierConfig):
         target_layer: str = "features.-1"
 
-    def __init__(self, config: "GradCamPlusPlusSaliency.Config", *, seed: int = 0) -> None:
+    def __init__(self, config: GradCamPlusPlusSaliency.Config, *, seed: int = 0) -> None:
         from explorekit.cam import resolve_layer
 
         super().__init__(config, seed=seed)
         resolve_layer(self.classifier.module, config.target_layer)
 
-    def _cam(self, rendered: RenderedMap) -> "CamResult":
+    def _cam(self, rendered: RenderedMap) -> CamResult:
         from explorekit.cam import library_cam
 
         x = self.classifier.preprocess(rendered.image)

@@ -18,7 +18,7 @@ class NoSaliency:
     class Config:
         pass
 
-    def __init__(self, config: "NoSaliency.Config", *, seed: int = 0) -> None:
+    def __init__(self, config: NoSaliency.Config, *, seed: int = 0) -> None:
         self.config = config
 
     def compute(self, known: OccupancyGrid) -> SaliencyMap | None:

@@ -56,7 +56,7 @@ class RandomSaliency(ClassifierSaliencyBase):
             if self.blob_cells is not None:
                 check_range("saliency.blob_cells", self.blob_cells, low=1, high=4096, integer=True)
 
-    def __init__(self, config: "RandomSaliency.Config", *, seed: int = 0) -> None:
+    def __init__(self, config: RandomSaliency.Config, *, seed: int = 0) -> None:
         super().__init__(config, seed=seed, use_classifier=config.statistics == "match_gradcam")
         self.rng = np.random.default_rng(seed)
         grid = self.classifier.cam_grid if self.classifier else math.ceil(self.image_size / FEATURE_STRIDE)
@@ -66,7 +66,7 @@ class RandomSaliency(ClassifierSaliencyBase):
         """The next blob_cells² grid of i.i.d. N(0, 1) values."""
         return self.rng.standard_normal((self.blob_cells, self.blob_cells)).astype(np.float32)
 
-    def _cam(self, rendered: RenderedMap) -> "CamResult":
+    def _cam(self, rendered: RenderedMap) -> CamResult:
         from explorekit.cam import CamResult, fast_gradcam
 
         assert self.classifier is not None

@@ -24,7 +24,7 @@ class TimeBudget:
             check_range("termination.time_budget.budget_s", self.budget_s, low=0.0, low_open=True)
             check_choice("termination.time_budget.mode", self.mode, ["stop", "record"])
 
-    def __init__(self, config: "TimeBudget.Config") -> None:
+    def __init__(self, config: TimeBudget.Config) -> None:
         self.config = config
 
     def check(self, state: DecisionState) -> bool:

@@ -45,11 +45,11 @@ class CnnTermination:
             check_choice("termination.cnn.mode", self.mode, MODES)
             check_range("termination.cnn.every_k", self.every_k, low=1, integer=True)
 
-    def __init__(self, config: "CnnTermination.Config") -> None:
+    def __init__(self, config: CnnTermination.Config) -> None:
         from explorekit.model import get_classifier
 
         self.config = config
-        self.classifier: "Classifier" = get_classifier(config.checkpoint)
+        self.classifier: Classifier = get_classifier(config.checkpoint)
         self.last_score: float | None = None  # P(explored) of the last map evaluated (protocols.ScoringCriterion)
         self.last_source: str | None = None
         self.first_explored_time_s: float | None = None

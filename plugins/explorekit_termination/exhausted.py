@@ -22,7 +22,7 @@ class FrontiersExhausted:
         def __post_init__(self) -> None:
             check_choice("termination.frontiers_exhausted.mode", self.mode, ["stop"])
 
-    def __init__(self, config: "FrontiersExhausted.Config") -> None:
+    def __init__(self, config: FrontiersExhausted.Config) -> None:
         self.config = config
 
     def check(self, state: DecisionState) -> bool:
