@@ -22,6 +22,7 @@ import torch
 
 from explorekit.model import Classifier
 
+_PROFILED_RUNS = 2
 _FROZEN: weakref.WeakKeyDictionary[Classifier, dict[tuple[int, ...], torch.jit.ScriptModule]] = weakref.WeakKeyDictionary()
 
 
@@ -40,5 +41,10 @@ def frozen_features(classifier: Classifier, example: torch.Tensor) -> torch.jit.
         torch.jit.enable_onednn_fusion(True)
         with warnings.catch_warnings(), torch.no_grad():
             warnings.filterwarnings("ignore", category=FutureWarning, message=r"`torch\.jit\.")
-            per_shape[shape] = torch.jit.freeze(torch.jit.trace(features, example))
+            frozen = torch.jit.freeze(torch.jit.trace(features, example))
+            # TorchScript's profiling executor runs the first calls unfused, at other float rounding;
+            # running them here makes the first CAM of a process equal to every later one.
+            for _ in range(_PROFILED_RUNS):
+                frozen(example)
+            per_shape[shape] = frozen
     return per_shape[shape]

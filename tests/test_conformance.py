@@ -18,8 +18,6 @@ from explorekit.testing import RULES, ConformanceError
 from explorekit.transform import ImageTransform
 from explorekit_grid2d.simulator import Grid2DSimulator
 from explorekit_maps.sources import BundledMap, MapServerFolder, bundled_maps
-from explorekit_saliency import GradCamSaliency
-from explorekit_saliency.random_cam import RandomSaliency
 from explorekit_strategies.information_gain import InformationGain, NearestConfig, NearestFrontier
 
 CHECKS = {
@@ -35,16 +33,9 @@ BUILTINS = [info for info in default_registry().all() if info.plugin in BUILTIN_
 
 
 def config_for(name: str, cls: type):
-    """The config a built-in is checked with: its defaults, but a folder for map_server and no frozen
-    TorchScript features for gradcam and random. The frozen copy (``explorekit.frozen_features``) gives
-    another result, at float rounding, on its first call in a process than on every later one, which
-    the determinism rule reports; the eager network and the relu_field statistics do not."""
+    """The config a built-in is checked with: its defaults, and a folder for map_server."""
     if name == "map_server":
         return MapServerFolder.Config(path=str(bundled_maps()["kth_50052754"]))
-    if name == "gradcam":
-        return GradCamSaliency.Config(torchscript=False)
-    if name == "random":
-        return RandomSaliency.Config(statistics="relu_field")
     return None
 
 
