@@ -128,7 +128,8 @@ def measure() -> dict[str, Any]:
             episodes.append(_episode_row(result))
         results["nf_episodes"] = episodes
         results["nf_real_time_factor_median"] = statistics.median(e["speedup"] for e in episodes)
-        cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam"])
+        cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
+                       "termination=[frontiers_exhausted,time_budget,cnn]"])
         results["nf_s_minus2_gradcam"] = _episode_row(run_episode(cfg, Path(tmp) / "nf_s_minus2"))
     return results
 
@@ -152,6 +153,8 @@ def largest_known_map() -> dict[str, Any]:
 
 
 def _episode_row(result: Any) -> dict[str, Any]:
+    learned = result.timings_s.get("saliency", 0.0) + result.timings_s.get("termination", 0.0)
     return {"seed": result.seed, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
             "speedup": result.sim_time_s / result.wall_time_s, "decisions": result.decisions,
-            "status": result.status, "timings_s": result.timings_s, "peak_rss_mb": result.peak_rss_mb}
+            "status": result.status, "timings_s": result.timings_s, "peak_rss_mb": result.peak_rss_mb,
+            "learned_share": learned / result.wall_time_s}

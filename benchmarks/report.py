@@ -35,8 +35,13 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
              f"{engine['nf_real_time_factor_median']:.0f}×", "≥ 1000×"),
         ]
         if "nf_s_minus2_gradcam" in engine:
-            out.append(("NF+S(−2) episode on kth_50052750, Grad-CAM at every decision (shipped checkpoint)",
-                        f"{engine['nf_s_minus2_gradcam']['speedup']:.0f}×", "≥ 100×"))
+            episode = engine["nf_s_minus2_gradcam"]
+            out.append(("NF+S(−2) episode on kth_50052750, Grad-CAM and the cnn criterion (record) at every decision (shipped checkpoint)",
+                        f"{episode['speedup']:.0f}×", "≥ 100×"))
+            if "learned_share" in episode:
+                out.append(("the learned parts' share of that episode's wall time (saliency + termination)",
+                            f"{episode['learned_share']:.0%} ({episode['decisions']} decisions, peak RSS {episode['peak_rss_mb']:.0f} MB)",
+                            "≤ 50 %, ≤ 1.5 GB"))
         out.append(("one 360-beam 10 m ray cast", f"{engine['raycast_360_ms']:.3f} ms", "≤ 0.3 ms"))
         if "raycast_360_numpy_reference_ms" in engine:
             out.append(("the same cast, per-beam numpy ray march (reference)", f"{engine['raycast_360_numpy_reference_ms']:.2f} ms",
