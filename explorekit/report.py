@@ -126,9 +126,10 @@ def _paper_note() -> str:
             "environments differ, so compare directions and changes against the base strategy, not seconds.")
 
 
-def to_markdown(table: Table, paper: PaperTable) -> str:
+def to_markdown(table: Table, paper: PaperTable | None = None) -> str:
     """Bold: best per strategy family; bold italic: best overall in the environment (lower is better).
     Under each configuration the paper was run with, the paper's row; then the changes against each base."""
+    paper = load_paper_table() if paper is None else paper
     lines = ["| Env. | Strategy | " + " | ".join(HEADERS.get(c, c) for c in COLUMNS) + " | runs |",
              "|---|---|" + "---|" * (len(COLUMNS) + 1)]
     for env in table.envs:
@@ -180,9 +181,10 @@ def change_markdown(table: Table, paper: PaperTable) -> list[str]:
                                 "environment the building is set against; — where there is none."]
 
 
-def to_latex(table: Table, paper: PaperTable) -> str:
+def to_latex(table: Table, paper: PaperTable | None = None) -> str:
     """A booktabs table with the paper's marks: \\textbf per family, \\cellcolor{CornflowerBlue} overall;
     the paper's own row in italics under each configuration it ran."""
+    paper = load_paper_table() if paper is None else paper
     cols = " & ".join(["Env.", "Strategy"] + [f"${c.replace('_', '_{')}}}$" if c != "T_bar" else r"$\bar{T}$" for c in COLUMNS])
     lines = [r"% needs \usepackage{booktabs} and \usepackage[table,dvipsnames]{xcolor}",
              r"\begin{tabular}{ll" + "c" * len(COLUMNS) + "}", r"\toprule", cols + r" \\", r"\midrule"]
@@ -215,8 +217,9 @@ def _tex(text: str) -> str:
     return text.replace("±", r"$\pm$").replace("—", "--")
 
 
-def to_html(table: Table, paper: PaperTable) -> str:
+def to_html(table: Table, paper: PaperTable | None = None) -> str:
     """An HTML table: bold per family, a blue background for the best overall; the paper's row in italics."""
+    paper = load_paper_table() if paper is None else paper
     head = "".join(f"<th>{html.escape(HEADERS.get(c, c))}</th>" for c in COLUMNS)
     body = []
     for env in table.envs:
