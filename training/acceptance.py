@@ -26,9 +26,11 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
+from explorekit.model import CLASS_NAMES
+from explorekit.model import EXPLORED as EXPLORED_INDEX
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
 
-EXPLORED = "explored"
+EXPLORED = CLASS_NAMES[EXPLORED_INDEX]
 
 
 def classification(truth: np.ndarray, predicted: np.ndarray) -> dict[str, float]:

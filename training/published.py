@@ -69,17 +69,23 @@ def build_rows(source: Path, rows: list[dict[str, str]], val_fraction: float, mi
         last_time = max(float(members[-1]["time"]), 1e-9)
         kept: dict[str, np.ndarray] = {}
         for row in members:
-            levels = snap_levels(read_map_image(source / row["file"]))
-            previous = kept.get(row["label"])
-            if split == "train" and previous is not None and previous.shape == levels.shape and np.mean(previous != levels) < min_change:
+            if split == "train" and _repeats(kept, row["label"], snap_levels(read_map_image(source / row["file"])), min_change):
                 continue
-            kept[row["label"]] = levels
             out.append({"path": f"images/{row['file']}", "split": split,
                         "label": row["label"], "building": environment, "run": run, "time_s": row["time"],
                         "coverage": f"{float(row['time']) / last_time:.4f}",
                         "published_prediction": row.get("published_prediction", ""),
                         "saliency": _saliency_path(source, row["file"]), "source": "published_kth_mit"})
     return out
+
+
+def _repeats(kept: dict[str, np.ndarray], label: str, levels: np.ndarray, min_change: float) -> bool:
+    """Whether ``levels`` differs from the last kept snapshot of ``label`` in fewer than ``min_change`` of its pixels; else keep it."""
+    previous = kept.get(label)
+    if previous is not None and previous.shape == levels.shape and np.mean(previous != levels) < min_change:
+        return True
+    kept[label] = levels
+    return False
 
 
 def _saliency_path(source: Path, file: str) -> str:

@@ -1,0 +1,38 @@
+"""The published KTH + MIT maps as a training data set: split by environment, near-duplicates dropped from train only."""
+
+from __future__ import annotations
+
+import csv
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from training.data import DatasetError
+from training.published import write_dataset
+
+SOURCE = Path(__file__).resolve().parents[2] / "shared" / "maps" / "published_kth_mit"
+pytestmark = pytest.mark.skipif(not (SOURCE / "manifest.csv").is_file(), reason=f"the published collection is not at {SOURCE}")
+
+
+def test_environments_stay_in_one_split_and_val_keeps_every_snapshot(tmp_path) -> None:
+    rows = write_dataset(SOURCE, tmp_path / "published")
+    with (SOURCE / "manifest.csv").open(newline="") as handle:
+        source = list(csv.DictReader(handle))
+    splits = {}
+    for row in rows:
+        assert splits.setdefault(row["building"], row["split"]) == row["split"]
+    val_environments = {e for e, split in splits.items() if split == "val"}
+    assert 0.05 < len(val_environments) / len(splits) < 0.3
+    assert sum(r["split"] == "val" for r in rows) == sum(r["environment"] in val_environments for r in source)
+    train_source = sum(r["environment"] not in val_environments for r in source)
+    assert 0 < sum(r["split"] == "train" for r in rows) < train_source  # near-duplicates dropped
+    assert Counter(r["label"] for r in rows if r["split"] == "train").keys() == {"explored", "not-explored"}
+    first = rows[0]
+    assert (tmp_path / "published" / first["path"]).is_file() and (tmp_path / "published" / first["saliency"]).is_file()
+    assert write_dataset(SOURCE, tmp_path / "published") == rows  # the same split on a second run
+
+
+def test_a_folder_without_the_collection_manifest_is_named(tmp_path) -> None:
+    with pytest.raises(DatasetError, match="has no manifest.csv"):
+        write_dataset(tmp_path, tmp_path / "out")
