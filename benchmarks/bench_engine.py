@@ -19,17 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from explorekit.config import compose
-from explorekit.frontiers import detect_frontiers
-from explorekit.grid import OccupancyGrid
-from explorekit.maps import traversable_mask
-from explorekit.map_index import MapIndex
-from explorekit.planning import distance_field
-from explorekit.runner import run_episode
-from explorekit.sensing import LidarConfig, cast_rays, integrate_scan, simulate_scan
-
 from benchmarks.baselines import heap_dijkstra, numpy_ray_march
 from benchmarks.machine import on_one_opencv_thread
+from explorekit.config import compose
+from explorekit.engine.frontiers import detect_frontiers
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.engine.map_index import MapIndex
+from explorekit.engine.maps import traversable_mask
+from explorekit.engine.planning import distance_field
+from explorekit.engine.sensing import LidarConfig, cast_rays, integrate_scan, simulate_scan
+from explorekit.runner import run_episode
 
 MAP = "kth_50052750"
 
@@ -136,7 +135,7 @@ def measure() -> dict[str, Any]:
 
 def largest_known_map() -> dict[str, Any]:
     """The distance field's worst case: the largest bundled map, every cell known, from its default start."""
-    from explorekit.maps import default_start, load_map_server
+    from explorekit.engine.maps import default_start, load_map_server
     from explorekit_maps.sources import bundled_maps
 
     name = "kth_50015847"

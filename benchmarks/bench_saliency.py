@@ -28,8 +28,8 @@ import cv2
 import numpy as np
 
 if TYPE_CHECKING:
-    from explorekit.grid import OccupancyGrid
-    from explorekit.model import Classifier
+    from explorekit.engine.grid import OccupancyGrid
+    from explorekit.nn.model import Classifier
 
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
@@ -37,7 +37,7 @@ MAP = ROOT / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
 
 def partial_map() -> OccupancyGrid:
     """The bundled KTH map 50052750 seen within 15 m of its middle free cell (0.1 m cells)."""
-    from explorekit.grid import CellState, OccupancyGrid
+    from explorekit.engine.grid import CellState, OccupancyGrid
 
     image = cv2.imread(str(MAP), cv2.IMREAD_GRAYSCALE)
     data = np.full(image.shape, CellState.UNKNOWN, dtype=np.int8)
@@ -54,7 +54,7 @@ def classifier(size: int) -> tuple[Classifier, str]:
     """The trained checkpoint when it exists at this size, else a seeded untrained B1 with calibrated BatchNorm."""
     import torch
 
-    from explorekit.model import (
+    from explorekit.nn.model import (
         DEFAULT_CHECKPOINT,
         CheckpointMetadata,
         Classifier,
@@ -63,7 +63,7 @@ def classifier(size: int) -> tuple[Classifier, str]:
         load_checkpoint,
         weights_sha256,
     )
-    from explorekit.render import render_grid
+    from explorekit.nn.render import render_grid
 
     if DEFAULT_CHECKPOINT.is_file():
         loaded = load_checkpoint(DEFAULT_CHECKPOINT)
@@ -85,10 +85,10 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
     import torchvision
 
     from benchmarks.machine import describe
-    from explorekit.cam import fast_gradcam, library_cam
-    from explorekit.model import configure_torch_threads
-    from explorekit.render import render_grid
-    from explorekit.saliency import make_saliency_map
+    from explorekit.nn.cam import fast_gradcam, library_cam
+    from explorekit.nn.model import configure_torch_threads
+    from explorekit.nn.render import render_grid
+    from explorekit.nn.saliency import make_saliency_map
 
     threads = configure_torch_threads(threads)
     net, weights = classifier(size)

@@ -148,11 +148,13 @@ def profiles(report: dict[str, Any]) -> str:
             lines += ["", f"Snapping works per candidate frontier: its cost per candidate fits an exponent of "
                           f"{per_candidate:.2f}, and the number of candidates per decision one of {candidates:.2f} "
                           "(larger buildings have more frontiers open at once)."]
-        lines += ["", "| map | shape | reachable cells | covered at stop | decisions | candidate frontiers per decision | real-time factor | ms per decision (distance / masks + chains / snap / saliency) |",
+        lines += ["", "| map | shape | reachable cells | covered at stop | decisions | candidate frontiers per decision | real-time factor "
+                      "| ms per decision (distance / masks + chains / snap / saliency) |",
                   "|---|---|---|---|---|---|---|---|"]
         for m in sorted(scaling["episodes"], key=lambda m: m["reachable_cells"]):
             ms = m["ms_per_decision"]
-            lines.append(f"| {m['map']} | {m['shape'][0]}×{m['shape'][1]} | {m['reachable_cells']} | {m.get('covered_cells', '?')} | {m['decisions']} | "
+            lines.append(f"| {m['map']} | {m['shape'][0]}×{m['shape'][1]} | {m['reachable_cells']} | {m.get('covered_cells', '?')} "
+                         f"| {m['decisions']} | "
                          f"{m.get('frontiers_per_decision', float('nan')):.1f} | {m['real_time_factor']:.0f}× | {ms['distance']:.1f} / "
                          f"{ms['inflate'] + ms['frontiers']:.1f} / {ms['snap']:.2f} / {ms['saliency']:.1f} |")
         lines += ["", "![scaling](scaling.png)"]

@@ -42,8 +42,8 @@ hydra:
     subdir: ${hydra.job.num}
   callbacks:
     tracking:
-      _target_: explorekit.tracking.PrepareTracking
+      _target_: explorekit.experiments.tracking.PrepareTracking
     progress:
-      _target_: explorekit.sweep_progress.SweepSummary
+      _target_: explorekit.experiments.sweep_progress.SweepSummary
   job:
     chdir: false

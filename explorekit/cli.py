@@ -12,11 +12,11 @@ from typing import Any
 
 from omegaconf import DictConfig
 
-from explorekit.comparison import ReportError
+from explorekit.experiments.comparison import ReportError
+from explorekit.experiments.sync import SyncError
 from explorekit.hookspecs import hookimpl
 from explorekit.plugins import PluginError, default_registry
 from explorekit.results import DecisionRecord, RunResult
-from explorekit.sync import SyncError
 
 USAGE = """usage: explorekit <command> [args]
 
@@ -86,7 +86,7 @@ def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
-    from explorekit.jobs import JobContext, JobFailed, run_job
+    from explorekit.experiments.jobs import JobContext, JobFailed, run_job
     from explorekit.runner import INPUT_ERRORS
 
     hydra_cfg = HydraConfig.get()
@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> None:
         elif command == "plugins":
             list_plugins()
         elif command == "report":
-            from explorekit.report import main as report_main
+            from explorekit.experiments.report import main as report_main
 
             report_main(rest)
         elif command == "evaluate-termination":
@@ -161,7 +161,7 @@ def main(argv: list[str] | None = None) -> None:
 
             raise SystemExit(agreement_main(rest))
         elif command == "sync":
-            from explorekit.sync import main as sync_main
+            from explorekit.experiments.sync import main as sync_main
 
             sync_main(rest)
         else:

@@ -17,7 +17,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from explorekit.maps import DEFAULT_MIN_REACHABLE_M2
+from explorekit.engine.maps import DEFAULT_MIN_REACHABLE_M2
 from explorekit.plugins import Registry
 from explorekit.validation import ConfigError, check_choice, check_range
 

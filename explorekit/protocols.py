@@ -13,13 +13,13 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, runtime_chec
 
 import numpy as np
 
-from explorekit.grid import OccupancyGrid, Pose2D
+from explorekit.engine.grid import OccupancyGrid, Pose2D
 
 if TYPE_CHECKING:
-    from explorekit.frontiers import Frontier
-    from explorekit.maps import GroundTruthMap
-    from explorekit.saliency import SaliencyMap
-    from explorekit.sensing import LidarConfig
+    from explorekit.engine.frontiers import Frontier
+    from explorekit.engine.maps import GroundTruthMap
+    from explorekit.engine.sensing import LidarConfig
+    from explorekit.nn.saliency import SaliencyMap
 
 TerminationMode = Literal["stop", "record"]
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from explorekit.metrics import CoverageCurve
+from explorekit.engine.metrics import CoverageCurve
 
 RESULT_FILE = "result.json"
 CURVE_FILE = "curve.csv"
@@ -78,7 +78,7 @@ class RunResult:
     error: str | None = None
     peak_rss_mb: float = 0.0  # the process's peak resident memory so far (a sweep worker's, across its jobs)
     reachable_m2: float = 0.0  # the area that coverage is measured against
-    saliency_structure: dict[str, float] = field(default_factory=dict)  # explorekit.saliency_stats.summarise_saliency
+    saliency_structure: dict[str, float] = field(default_factory=dict)  # explorekit.nn.saliency_stats.summarise_saliency
 
     @property
     def final_coverage(self) -> float:

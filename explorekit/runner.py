@@ -24,15 +24,18 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig
 
-from explorekit.blacklist import Blacklist
 from explorekit.config import RunSpec, resolve
-from explorekit.frontiers import Frontier, snap_to_reachable, unseen_part
-from explorekit.grid import FREE, UNKNOWN, OccupancyGrid, Pose2D
-from explorekit.map_image import save_final_map
-from explorekit.map_index import MapIndex
-from explorekit.maps import GroundTruthMap, MapFormatError, StartPoseError, default_start, reachable_area, validate_start
-from explorekit.metrics import CoverageTracker, CurveRecorder
-from explorekit.planning import distance_field, extract_path
+from explorekit.engine.blacklist import Blacklist
+from explorekit.engine.frontiers import Frontier, snap_to_reachable, unseen_part
+from explorekit.engine.grid import FREE, UNKNOWN, OccupancyGrid, Pose2D
+from explorekit.engine.map_image import save_final_map
+from explorekit.engine.map_index import MapIndex
+from explorekit.engine.maps import GroundTruthMap, MapFormatError, StartPoseError, default_start, reachable_area, validate_start
+from explorekit.engine.metrics import CoverageTracker, CurveRecorder
+from explorekit.engine.planning import distance_field, extract_path
+from explorekit.nn.render import known_pixels
+from explorekit.nn.saliency import SaliencyMap, area_structure, check_saliency_map
+from explorekit.nn.saliency_stats import summarise_saliency
 from explorekit.plugins import PluginError, Registry, default_registry
 from explorekit.protocols import (
     DecisionContext,
@@ -48,10 +51,7 @@ from explorekit.protocols import (
     TerminationCriterion,
     UtilityStrategy,
 )
-from explorekit.render import known_pixels
 from explorekit.results import DecisionRecord, RunResult, write_result
-from explorekit.saliency import SaliencyMap, area_structure, check_saliency_map
-from explorekit.saliency_stats import summarise_saliency
 from explorekit.utility import choose, frontier_saliency, is_scorable
 from explorekit.validation import ConfigError, ContractViolation
 
@@ -128,7 +128,7 @@ def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[i
 
 def _save_overlay(output_dir: Path, decision: int, known: OccupancyGrid, saliency: SaliencyMap, frontiers: list[Frontier]) -> None:
     """The paper-style picture of one decision: heatmap, saliency areas, frontiers coloured by S(f)."""
-    from explorekit.overlays import saliency_panels, save_png
+    from explorekit.nn.overlays import saliency_panels, save_png
 
     folder = output_dir / "overlays"
     folder.mkdir(parents=True, exist_ok=True)

@@ -31,8 +31,9 @@ from typing import Any
 import numpy as np
 
 from explorekit.config import RunSpec, Selection, compose, resolve
-from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
-from explorekit.maps import DEFAULT_MIN_REACHABLE_M2, GroundTruthMap, StartPoseError, default_start, validate_start
+from explorekit.engine.grid import CellState, OccupancyGrid, Pose2D, unknown_like
+from explorekit.engine.maps import DEFAULT_MIN_REACHABLE_M2, GroundTruthMap, StartPoseError, default_start, validate_start
+from explorekit.nn.saliency import SaliencyMap, check_saliency_map
 from explorekit.plugins import default_registry
 from explorekit.protocols import (
     DecisionContext,
@@ -45,7 +46,6 @@ from explorekit.protocols import (
     UtilityStrategy,
 )
 from explorekit.runner import ActiveCriterion, Components, Episode, PluginFailure, build_components
-from explorekit.saliency import SaliencyMap, check_saliency_map
 from explorekit.utility import checked_alpha, is_scorable, per_frontier
 from explorekit.validation import ContractViolation
 

@@ -20,8 +20,8 @@ from explorekit.protocols import DecisionContext, Goal, Strategy, UtilityStrateg
 from explorekit.validation import ContractViolation
 
 if TYPE_CHECKING:
-    from explorekit.frontiers import Frontier
-    from explorekit.saliency import SaliencyMap
+    from explorekit.engine.frontiers import Frontier
+    from explorekit.nn.saliency import SaliencyMap
 
 
 def min_max(values: np.ndarray) -> np.ndarray:

@@ -13,8 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from explorekit.grid import CellState, OccupancyGrid
-from explorekit.render import render_grid
+from explorekit.engine.grid import CellState, OccupancyGrid
+from explorekit.nn.render import render_grid
 
 REPO = Path(__file__).resolve().parents[1]
 KTH_MAP = REPO / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
@@ -47,7 +47,7 @@ def calibrated_state_dict(input_size: int, seed: int = 0) -> dict:
     """A seeded fresh B1 with BatchNorm statistics from two rendered map images (once per process)."""
     import torch
 
-    from explorekit.model import CheckpointMetadata, Classifier, build_model, calibrate_batch_norm
+    from explorekit.nn.model import CheckpointMetadata, Classifier, build_model, calibrate_batch_norm
 
     torch.manual_seed(seed)
     model = build_model()
@@ -73,7 +73,7 @@ def make_checkpoint(
     """
     import torch
 
-    from explorekit.model import CheckpointMetadata, build_model, save_checkpoint
+    from explorekit.nn.model import CheckpointMetadata, build_model, save_checkpoint
 
     model = build_model()
     model.load_state_dict(calibrated_state_dict(input_size, seed))

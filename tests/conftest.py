@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from explorekit.grid import CellState, OccupancyGrid
-from explorekit.maps import GroundTruthMap, load_map_server
+from explorekit.engine.grid import CellState, OccupancyGrid
+from explorekit.engine.maps import GroundTruthMap, load_map_server
 from explorekit.plugins import default_registry
 from explorekit_maps.sources import bundled_maps
 

@@ -81,8 +81,8 @@ def test_the_cycle_finder_finds_a_circle_and_accepts_a_tree():
 
 def test_no_import_circle_in_explorekit_and_plugins():
     graph = import_graph(module_files(PACKAGE_ROOTS))
-    assert {"explorekit.runner", "explorekit.cli", "explorekit.jobs", "explorekit_strategies"} <= set(graph)
-    assert "explorekit.utility" in graph["explorekit.runner"] and "explorekit.runner" in graph["explorekit.jobs"]
+    assert {"explorekit.runner", "explorekit.cli", "explorekit.experiments.jobs", "explorekit_strategies"} <= set(graph)
+    assert "explorekit.utility" in graph["explorekit.runner"] and "explorekit.runner" in graph["explorekit.experiments.jobs"]
     cycle = find_cycle(graph)
     assert cycle is None, "import circle: " + " -> ".join(cycle)
 
@@ -110,3 +110,36 @@ def test_only_the_cli_exits():
     offenders = {str(path.relative_to(REPO)): found for path in module_files(PACKAGE_ROOTS).values()
                  if path.name != "cli.py" and (found := exits(path))}
     assert offenders == {}
+
+
+
+# Layers, bottom up: a module imports only from its own layer and those below. The CLI is above all.
+LAYERS = {"engine": 0, "nn": 1, "core": 2, "experiments": 3, "cli": 4}
+LEAVES = {"explorekit", "explorekit.moved", "explorekit.validation"}  # imported from anywhere, import nothing above
+
+
+def layer(module: str) -> int:
+    """The layer of a module of explorekit/ (``LEAVES`` at the bottom)."""
+    if module in LEAVES:
+        return -1
+    part = module.split(".")[1]
+    return LAYERS.get(part, LAYERS["core"])
+
+
+def test_imports_run_one_way_from_the_cli_down_to_the_engine():
+    graph = import_graph(module_files([REPO / "explorekit"]))
+    assert {"explorekit.engine.grid", "explorekit.nn.model", "explorekit.experiments.jobs", "explorekit.runner"} <= set(graph)
+    upward = sorted(f"{module} -> {target}" for module, targets in graph.items() for target in targets if layer(target) > layer(module))
+    assert upward == []
+
+
+def test_a_module_s_old_flat_path_loads_the_moved_module_with_a_warning():
+    import importlib
+
+    import pytest
+
+    from explorekit.engine import grid
+
+    with pytest.warns(DeprecationWarning, match="explorekit.grid moved to explorekit.engine.grid"):
+        old = importlib.import_module("explorekit.grid")
+    assert old is grid

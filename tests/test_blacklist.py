@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from explorekit.blacklist import Blacklist
+from explorekit.engine.blacklist import Blacklist
 
 
 def test_a_goal_is_blacklisted_on_its_limit_th_failure_and_blocks_its_neighbourhood():

@@ -9,10 +9,10 @@ import pytest
 import torch
 
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
-from explorekit.cam import CamError, fast_gradcam, fast_path_problem, library_cam, resolve_layer
-from explorekit.frozen_features import frozen_features
-from explorekit.model import load_checkpoint
-from explorekit.render import render_grid
+from explorekit.nn.cam import CamError, fast_gradcam, fast_path_problem, library_cam, resolve_layer
+from explorekit.nn.frozen_features import frozen_features
+from explorekit.nn.model import load_checkpoint
+from explorekit.nn.render import render_grid
 
 SIZE = 224
 

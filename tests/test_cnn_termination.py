@@ -8,9 +8,9 @@ import pytest
 import torch
 
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
-from explorekit.grid import Pose2D
+from explorekit.engine.grid import Pose2D
+from explorekit.nn.saliency import make_saliency_map
 from explorekit.protocols import DecisionState
-from explorekit.saliency import make_saliency_map
 from explorekit_saliency import GradCamSaliency
 from explorekit_termination.cnn import CnnTermination
 
@@ -79,7 +79,7 @@ def test_takes_p_from_the_saliency_map_of_the_same_grid_and_weights(checkpoints,
     assert criterion.last_source == "saliency" and criterion.last_score == saliency.p_explored
 
     # The criterion's own pass runs the eager network, the saliency's the frozen TorchScript copy
-    # (explorekit.frozen_features): the two agree to float rounding, not bit for bit.
+    # (explorekit.nn.frozen_features): the two agree to float rounding, not bit for bit.
     own = _criterion(checkpoints["explored"])
     own.check(_state(known))
     assert own.last_source == "network"

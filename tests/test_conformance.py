@@ -12,10 +12,10 @@ import pytest
 
 from conftest import REPO
 from explorekit import testing
+from explorekit.engine.transform import ImageTransform
+from explorekit.nn.saliency import SaliencyMap
 from explorekit.plugins import BUILTIN_PLUGINS, default_registry
-from explorekit.saliency import SaliencyMap
 from explorekit.testing import RULES, ConformanceError
-from explorekit.transform import ImageTransform
 from explorekit_grid2d.simulator import Grid2DSimulator
 from explorekit_maps.sources import BundledMap, MapServerFolder, bundled_maps
 from explorekit_strategies.information_gain import InformationGain, NearestConfig, NearestFrontier

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from explorekit.model import EXPLORED, NOT_EXPLORED
-from explorekit.render import FREE_GREY, UNKNOWN_GREY, frame_map_image
+from explorekit.nn.model import EXPLORED, NOT_EXPLORED
+from explorekit.nn.render import FREE_GREY, UNKNOWN_GREY, frame_map_image
 from training.data import augment, load_split
 from training.distill import class_activation, distillation_loss
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from explorekit.comparison import ReportError, RunRow, build_table
-from explorekit.report import load_runs
+from explorekit.experiments.comparison import ReportError, RunRow, build_table
+from explorekit.experiments.report import load_runs
 
 EXPLOREKIT = str(Path(sys.executable).with_name("explorekit"))
 
@@ -109,7 +109,7 @@ def test_report_refuses_missing_experiments_empty_sweeps_and_mixed_maps(tmp_path
 
 
 def test_termination_timing_places_t_bar_against_a90_and_the_end():
-    from explorekit.comparison import termination_timing
+    from explorekit.experiments.comparison import termination_timing
 
     def row(seed, a90, t_bar, end):
         return RunRow(f"r{seed}", "m", "NF", seed, "frontiers_exhausted", {"A_90": a90, "T_bar": t_bar}, end_s=end)
@@ -121,7 +121,7 @@ def test_termination_timing_places_t_bar_against_a90_and_the_end():
 
 
 def test_config_key_follows_the_checkpoint_bytes_not_only_its_path(tmp_path):
-    from explorekit.jobs import config_key
+    from explorekit.experiments.jobs import config_key
 
     checkpoint = tmp_path / "c.pt"
     checkpoint.write_bytes(b"first weights")
@@ -136,7 +136,7 @@ def test_config_key_follows_the_checkpoint_bytes_not_only_its_path(tmp_path):
 def test_config_key_follows_the_engine_code(tmp_path):
     import shutil
 
-    from explorekit.jobs import CODE_ROOTS, code_digest
+    from explorekit.experiments.jobs import CODE_ROOTS, code_digest
 
     copy = tmp_path / "explorekit"
     shutil.copytree(CODE_ROOTS[0], copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
@@ -158,7 +158,7 @@ def test_labels_with_a_suffix_after_the_beta_are_ordered_and_tabulated():
 
 def test_the_table_does_not_depend_on_the_order_runs_were_found_in():
     """Equal results must tie exactly: in arrival order, (0.1 + 0.2) + 0.3 and (0.3 + 0.2) + 0.1 differ."""
-    from explorekit.comparison import compare_to_base
+    from explorekit.experiments.comparison import compare_to_base
 
     values = {0: 0.1, 1: 0.2, 2: 0.3}
     rows = [RunRow(f"{label}{seed}", "m", label, seed, "frontiers_exhausted", {"A_30": v, "A_50": 2 * v + seed})
@@ -203,7 +203,7 @@ def test_table1_sets_the_papers_cell_under_ours_in_every_format(beta_sweep):
 
 @pytest.mark.slow
 def test_comparisons_give_a_verdict_with_its_interval_for_each_paper_finding(beta_sweep):
-    from explorekit.comparison import FINDINGS
+    from explorekit.experiments.comparison import FINDINGS
 
     root, _, results = beta_sweep
     text = (root / "report" / "comparisons.md").read_text()

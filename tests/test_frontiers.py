@@ -1,8 +1,8 @@
 import numpy as np
 
 from conftest import grid_from_rows
-from explorekit.frontiers import detect_frontiers, frontier_mask, snap_to_reachable, unseen_part
-from explorekit.grid import CellState
+from explorekit.engine.frontiers import detect_frontiers, frontier_mask, snap_to_reachable, unseen_part
+from explorekit.engine.grid import CellState
 
 
 def test_frontier_cells_are_free_cells_8_adjacent_to_unknown():
@@ -89,8 +89,8 @@ def test_unseen_part_holds_only_the_chain_cells_near_the_goal_that_still_border_
 
 def test_snap_equals_the_numpy_reference_on_every_frontier_of_a_real_partial_map(main_map):
     from benchmarks.baselines import numpy_snap
-    from explorekit.maps import traversable_mask
-    from explorekit.planning import distance_field
+    from explorekit.engine.maps import traversable_mask
+    from explorekit.engine.planning import distance_field
 
     known = main_map.grid.with_data(main_map.grid.data.copy())
     rng = np.random.default_rng(3)

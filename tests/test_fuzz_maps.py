@@ -12,8 +12,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from explorekit.maps import MapFormatError, load_map_server
-from explorekit.render import MapImageError, load_map_image
+from explorekit.engine.maps import MapFormatError, load_map_server
+from explorekit.nn.render import MapImageError, load_map_image
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 

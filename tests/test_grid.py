@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from explorekit.grid import OccupancyGrid, Pose2D
+from explorekit.engine.grid import OccupancyGrid, Pose2D
 
 
 def test_world_cell_round_trip_respects_origin_and_row_flip():

@@ -7,10 +7,10 @@ import pytest
 import torch
 
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
-from explorekit.frontiers import frontier_mask
-from explorekit.input_encoding import encode
-from explorekit.model import CheckpointError, CheckpointMetadata, load_checkpoint
-from explorekit.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, render_grid
+from explorekit.engine.frontiers import frontier_mask
+from explorekit.nn.input_encoding import encode
+from explorekit.nn.model import CheckpointError, CheckpointMetadata, load_checkpoint
+from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, render_grid
 
 
 def test_frontier_channel_marks_free_pixels_beside_unknown_and_the_wall_channel_marks_walls() -> None:

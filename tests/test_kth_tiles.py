@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from explorekit.grid import CellState
-from explorekit.maps import default_start, load_map_server, reachable_area
+from explorekit.engine.grid import CellState
+from explorekit.engine.maps import default_start, load_map_server, reachable_area
 from explorekit_maps.sources import bundled_maps
 from training.buildings import TEST_KTH, crop_map, kth_tiles, tile_windows
 from training.conf_io import load_config

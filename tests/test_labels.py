@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from explorekit.grid import CellState
-from explorekit.model import EXPLORED, NOT_EXPLORED
+from explorekit.engine.grid import CellState
+from explorekit.nn.model import EXPLORED, NOT_EXPLORED
 from explorekit.validation import ConfigError
 from training.labels import LABEL_RULE_VERSION, LabelRule, label_snapshot, rule_from_mapping
 

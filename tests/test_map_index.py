@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from conftest import grid_from_rows
-from explorekit import map_index
 from explorekit.config import compose
-from explorekit.frontiers import detect_frontiers
-from explorekit.maps import traversable_mask
+from explorekit.engine import map_index
+from explorekit.engine.frontiers import detect_frontiers
+from explorekit.engine.maps import traversable_mask
 from explorekit.runner import run_episode
 
 

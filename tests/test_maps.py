@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from explorekit.grid import CellState, Pose2D
-from explorekit.maps import (
+from explorekit.engine.grid import CellState, Pose2D
+from explorekit.engine.maps import (
     MapFormatError,
     StartPoseError,
     default_start,

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from explorekit.grid import CellState
-from explorekit.maps import default_start, reachable_area
-from explorekit.metrics import CoverageCurve, CoverageTracker, coverage
-from explorekit.sensing import LidarConfig, scan_into
+from explorekit.engine.grid import CellState
+from explorekit.engine.maps import default_start, reachable_area
+from explorekit.engine.metrics import CoverageCurve, CoverageTracker, coverage
+from explorekit.engine.sensing import LidarConfig, scan_into
 
 
 def curve(times, cov):

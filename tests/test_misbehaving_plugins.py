@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from explorekit.config import compose
+from explorekit.engine.transform import ImageTransform
 from explorekit.hookspecs import hookimpl
+from explorekit.nn.saliency import SaliencyMap
 from explorekit.plugins import PluginError, build_registry, make_manager
 from explorekit.runner import run_episode
-from explorekit.saliency import SaliencyMap
-from explorekit.transform import ImageTransform
 
 
 @dataclass

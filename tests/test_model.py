@@ -8,7 +8,7 @@ import torch
 import torchvision
 
 from cnn_fixtures import calibrated_state_dict, kth_grid, make_checkpoint, partially_known
-from explorekit.model import (
+from explorekit.nn.model import (
     CHECKPOINT_FORMAT,
     CLASS_NAMES,
     DEFAULT_CHECKPOINT,
@@ -21,7 +21,7 @@ from explorekit.model import (
     save_checkpoint,
     weights_sha256,
 )
-from explorekit.render import render_grid
+from explorekit.nn.render import render_grid
 
 
 def test_round_trip_keeps_weights_metadata_and_predictions(tmp_path) -> None:

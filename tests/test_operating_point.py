@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
-from explorekit.model import load_checkpoint
-from explorekit.render import render_grid
+from explorekit.nn.model import load_checkpoint
+from explorekit.nn.render import render_grid
 from training.operating_point import fold_margin, lowest_threshold
 
 

@@ -8,9 +8,9 @@ import pytest
 from matplotlib.figure import Figure
 
 from cnn_fixtures import kth_grid, partially_known
-from explorekit.overlays import areas_overlay, frontiers_overlay, heatmap_overlay, saliency_panels, save_png, show_overlay
-from explorekit.render import render_grid
-from explorekit.saliency import make_saliency_map
+from explorekit.nn.overlays import areas_overlay, frontiers_overlay, heatmap_overlay, saliency_panels, save_png, show_overlay
+from explorekit.nn.render import render_grid
+from explorekit.nn.saliency import make_saliency_map
 
 SIZE = 200
 

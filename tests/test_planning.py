@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from conftest import grid_from_rows
-from explorekit.maps import traversable_mask
-from explorekit.planning import PlanningError, distance_field, extract_path
+from explorekit.engine.maps import traversable_mask
+from explorekit.engine.planning import PlanningError, distance_field, extract_path
 
 
 def reference_dijkstra(passable: np.ndarray, start: tuple[int, int]) -> np.ndarray:
@@ -82,7 +82,7 @@ def test_unreachable_goal_and_start_outside_grid_are_errors():
 
 def test_bucket_search_equals_the_heap_dijkstra_on_the_largest_bundled_map():
     from benchmarks.baselines import heap_dijkstra
-    from explorekit.maps import default_start, load_map_server, traversable_mask
+    from explorekit.engine.maps import default_start, load_map_server, traversable_mask
     from explorekit_maps.sources import bundled_maps
 
     gt = load_map_server(bundled_maps()["kth_50015847"])

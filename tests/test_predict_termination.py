@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from explorekit.cli import main as cli_main
-from explorekit.model import load_checkpoint
-from explorekit.render import read_map_image
+from explorekit.nn.model import load_checkpoint
+from explorekit.nn.render import read_map_image
 from training.evaluate import main as evaluate_main
 from training.predict import (
     find_map_files,

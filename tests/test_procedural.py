@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from explorekit.config import compose, resolve
-from explorekit.maps import default_start, load_map_server, reachable_area, validate_start
+from explorekit.engine.maps import default_start, load_map_server, reachable_area, validate_start
 from explorekit.validation import ConfigError
 from explorekit_maps.procedural import ProceduralConfig, ProceduralMap, rotate_map, save_with_rooms
 

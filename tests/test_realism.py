@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from explorekit.grid import CellState, OccupancyGrid
-from explorekit.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, frame_map_image, known_box, published_format, snap_levels
+from explorekit.engine.grid import CellState, OccupancyGrid
+from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, frame_map_image, known_box, published_format, snap_levels
 from training.conf_io import load_config
 from training.generate import generate
 from training.realism import (

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from cnn_fixtures import kth_grid, partially_known
-from explorekit.grid import CellState, OccupancyGrid
-from explorekit.render import (
+from explorekit.engine.grid import CellState, OccupancyGrid
+from explorekit.nn.render import (
     FREE_GREY,
     OCCUPIED_GREY,
     UNKNOWN_GREY,

@@ -7,7 +7,7 @@ what those outputs say, on numbers small enough to check by hand.
 import numpy as np
 import pytest
 
-from explorekit.comparison import (
+from explorekit.experiments.comparison import (
     CANNOT_TELL,
     COLUMNS,
     CONTRADICTS,

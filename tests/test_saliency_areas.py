@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from explorekit.saliency import SaliencyError, area_structure, make_saliency_map, saliency_areas
-from explorekit.transform import ImageTransform
+from explorekit.engine.transform import ImageTransform
+from explorekit.nn.saliency import SaliencyError, area_structure, make_saliency_map, saliency_areas
 
 
 def _heat() -> np.ndarray:

@@ -10,9 +10,9 @@ import pytest
 
 from cnn_fixtures import make_checkpoint
 from explorekit.config import compose
+from explorekit.nn.saliency_stats import summarise_saliency
 from explorekit.results import read_decisions
 from explorekit.runner import run_episode
-from explorekit.saliency_stats import summarise_saliency
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from cnn_fixtures import REPO, kth_grid, make_checkpoint, partially_known
-from explorekit.cam import CamError, ClassifierSaliencyMap
-from explorekit.model import CheckpointError
-from explorekit.render import grid_digest, render_grid
+from explorekit.nn.cam import CamError, ClassifierSaliencyMap
+from explorekit.nn.model import CheckpointError
+from explorekit.nn.render import grid_digest, render_grid
 from explorekit_saliency import (
     GradCamPlusPlusSaliency,
     GradCamSaliency,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from explorekit.comparison import RunRow
-from explorekit.report import saliency_markdown
-from explorekit.saliency_stats import summarise_saliency
+from explorekit.experiments.comparison import RunRow
+from explorekit.experiments.report import saliency_markdown
+from explorekit.nn.saliency_stats import summarise_saliency
 
 
 def _decision(coverage: float, areas: int | None, fractions: list[float], all_zero: bool, frontiers: int, distinct: int) -> dict:

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import grid_from_rows
-from explorekit.grid import CellState
-from explorekit.sensing import LidarConfig, cast_rays, count_visible_unknown, integrate_scan, scan_into, simulate_scan
+from explorekit.engine.grid import CellState
+from explorekit.engine.sensing import LidarConfig, cast_rays, count_visible_unknown, integrate_scan, scan_into, simulate_scan
 from explorekit.validation import ConfigError
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 
 from conftest import grid_from_rows
-from explorekit.grid import CellState, Pose2D
-from explorekit.maps import GroundTruthMap, traversable_mask
+from explorekit.engine.grid import CellState, Pose2D
+from explorekit.engine.maps import GroundTruthMap, traversable_mask
 from explorekit.protocols import Goal
 from explorekit_grid2d.simulator import Grid2DConfig, Grid2DSimulator
 

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from explorekit.config import compose, resolve
-from explorekit.grid import CellState, OccupancyGrid, Pose2D
+from explorekit.engine.grid import CellState, OccupancyGrid, Pose2D
+from explorekit.engine.maps import default_start, traversable_mask
+from explorekit.engine.sensing import LidarConfig, beam_stops, new_evidence, scan_into
 from explorekit.hookspecs import hookimpl
-from explorekit.maps import default_start, traversable_mask
+from explorekit.nn.render import grid_to_grey
 from explorekit.protocols import Goal
-from explorekit.render import grid_to_grey
 from explorekit.runner import run_episode
-from explorekit.sensing import LidarConfig, beam_stops, new_evidence, scan_into
 from explorekit.validation import ConfigError
 from explorekit_grid2d.simulator import Grid2DConfig, Grid2DSimulator, SlamConfig
 from training.conf_io import load_config

@@ -2,7 +2,7 @@
 
 import pytest
 
-from explorekit import sweep_progress
+from explorekit.experiments import sweep_progress
 
 
 def test_counts_follow_each_jobs_latest_state(tmp_path):

@@ -9,7 +9,7 @@ import mlflow
 import pytest
 from mlflow.tracking import MlflowClient
 
-from explorekit.tracking import flatten, resolve_tracking_uri
+from explorekit.experiments.tracking import flatten, resolve_tracking_uri
 
 EXPLOREKIT = str(Path(sys.executable).with_name("explorekit"))
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from explorekit.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
+from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
 from training.conf_io import load_config
 from training.data import DatasetError

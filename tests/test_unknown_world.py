@@ -18,8 +18,8 @@ import pytest
 
 from conftest import grid_from_rows
 from explorekit.config import compose, resolve
-from explorekit.grid import CellState, Pose2D
-from explorekit.maps import (
+from explorekit.engine.grid import CellState, Pose2D
+from explorekit.engine.maps import (
     GroundTruthMap,
     StartPoseError,
     clearance_m,
@@ -29,9 +29,9 @@ from explorekit.maps import (
     traversable_mask,
     validate_start,
 )
+from explorekit.engine.sensing import LidarConfig, beam_stops, integrate_scan, scan_into, simulate_scan
 from explorekit.protocols import Goal
 from explorekit.runner import run_episode
-from explorekit.sensing import LidarConfig, beam_stops, integrate_scan, scan_into, simulate_scan
 from explorekit.validation import ConfigError
 from explorekit_grid2d.simulator import Grid2DConfig, Grid2DSimulator
 from explorekit_maps.sources import bundled_maps

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 from conftest import grid_from_rows
-from explorekit.frontiers import detect_frontiers
-from explorekit.grid import Pose2D
+from explorekit.engine.frontiers import detect_frontiers
+from explorekit.engine.grid import Pose2D
+from explorekit.engine.planning import distance_field
+from explorekit.engine.sensing import LidarConfig
+from explorekit.engine.transform import ImageTransform
 from explorekit.hookspecs import hookimpl
-from explorekit.planning import distance_field
+from explorekit.nn.saliency import make_saliency_map
 from explorekit.protocols import DecisionContext
-from explorekit.saliency import make_saliency_map
-from explorekit.sensing import LidarConfig
-from explorekit.transform import ImageTransform
 from explorekit.utility import choose, min_max, utilities
 from explorekit.validation import ContractViolation
 from explorekit_strategies.information_gain import GainConfig, InformationGain, NearestConfig, NearestFrontier

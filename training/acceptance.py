@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
-from explorekit.model import CLASS_NAMES
-from explorekit.model import EXPLORED as EXPLORED_INDEX
+from explorekit.nn.model import CLASS_NAMES
+from explorekit.nn.model import EXPLORED as EXPLORED_INDEX
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
 
 EXPLORED = CLASS_NAMES[EXPLORED_INDEX]
@@ -69,7 +69,7 @@ def real_runs(classifier: Any, folder: Path) -> dict[str, Any]:
 
 def measure(checkpoint: Path | None, published: Path | None, real: Path | None, heldout: Path | None, out: Path) -> dict[str, Any]:
     """Every acceptance figure whose data was given; writes ``out/acceptance.json``."""
-    from explorekit.model import load_checkpoint
+    from explorekit.nn.model import load_checkpoint
     from training.evaluate import evaluate_termination
 
     classifier = load_checkpoint(checkpoint)

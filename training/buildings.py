@@ -19,8 +19,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from explorekit.grid import CellState, OccupancyGrid, Pose2D
-from explorekit.maps import GroundTruthMap, clearance_m, default_start, load_map_server, reachable_area, traversable_mask
+from explorekit.engine.grid import CellState, OccupancyGrid, Pose2D
+from explorekit.engine.maps import GroundTruthMap, clearance_m, default_start, load_map_server, reachable_area, traversable_mask
 from explorekit_maps.procedural import ProceduralConfig, generate_plan, rotate_map, save_with_rooms
 from explorekit_maps.sources import bundled_maps
 

@@ -33,7 +33,7 @@ def _row(name: str, m: dict) -> str:
 
 def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
     """The results section: metric table, confusion matrix, training history, Intel sequence."""
-    from explorekit.model import load_checkpoint
+    from explorekit.nn.model import load_checkpoint
 
     meta = load_checkpoint(checkpoint).metadata
     metrics = meta.metrics

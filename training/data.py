@@ -1,6 +1,6 @@
 """The generated data set in memory: manifest rows, images at the model input size, labels and augmentation.
 
-Images are read once through ``explorekit.render.load_map_image`` (the loader inference uses for
+Images are read once through ``explorekit.nn.render.load_map_image`` (the loader inference uses for
 images from disk) and kept as uint8, so an epoch costs no decoding. Augmentation draws one of the
 eight 90° rotations and flips (and optionally a zoom-out) per image from a generator seeded by the training step, so a resumed
 run sees the same batches.
@@ -18,8 +18,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from explorekit.model import CLASS_NAMES
-from explorekit.render import UNKNOWN_GREY, MapImageError, frame_map_image, read_map_image, sample_in_frame, shrink, snap_levels
+from explorekit.nn.model import CLASS_NAMES
+from explorekit.nn.render import UNKNOWN_GREY, MapImageError, frame_map_image, read_map_image, sample_in_frame, shrink, snap_levels
 
 
 class DatasetError(ValueError):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from explorekit.model import NOT_EXPLORED
+from explorekit.nn.model import NOT_EXPLORED
 
 _EPS = 1e-8
 

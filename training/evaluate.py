@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from explorekit.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
+from explorekit.nn.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
 from training.labels import LABEL_RULE_VERSION
 from training.metrics import binary_metrics, plot_confusion
 from training.predict import IMAGE_SUFFIXES, TerminationInputError, frame_files, new_output_dir, p_explored
@@ -89,10 +89,10 @@ def evaluate_termination(
 
     ``label_rule_version``: the label rule the checkpoint must have been trained with (``None``
     accepts any). Raises ``EvaluationError`` for an empty folder, unreadable images (all listed) or
-    a checkpoint from another label rule; ``explorekit.model.CheckpointError`` for a missing or
+    a checkpoint from another label rule; ``explorekit.nn.model.CheckpointError`` for a missing or
     incompatible checkpoint.
     """
-    from explorekit.model import load_checkpoint
+    from explorekit.nn.model import load_checkpoint
 
     folder = Path(folder)
     files = _images(folder)
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: a new outputs/evaluate-termination/<time>)")
     parser.add_argument("--any-label-rule", action="store_true", help="accept a checkpoint trained with another label rule")
     args = parser.parse_args(argv)
-    from explorekit.model import CheckpointError
+    from explorekit.nn.model import CheckpointError
 
     try:
         report = evaluate_termination(args.folder, args.checkpoint, args.out,

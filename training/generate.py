@@ -26,11 +26,11 @@ import numpy as np
 from joblib import Parallel, delayed
 from tqdm import tqdm
 
-from explorekit.grid import CellState
+from explorekit.engine.grid import CellState
+from explorekit.engine.maps import load_map_server, reachable_area
 from explorekit.hookspecs import hookimpl
-from explorekit.maps import load_map_server, reachable_area
-from explorekit.model import CLASS_NAMES
-from explorekit.render import published_format, render_grid
+from explorekit.nn.model import CLASS_NAMES
+from explorekit.nn.render import published_format, render_grid
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.buildings import SPLITS, Building, buildings_of, check_splits, outside_fraction, random_start
 from training.conf_io import load_config
@@ -202,7 +202,8 @@ def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[s
     return rows
 
 
-def _write_snapshots(episode: Episode, recorder: SnapshotRecorder, final: np.ndarray, rule: LabelRule, dataset: Path) -> list[dict[str, Any]]:
+def _write_snapshots(episode: Episode, recorder: SnapshotRecorder, final: np.ndarray, rule: LabelRule,
+                     dataset: Path) -> list[dict[str, Any]]:
     rows = []
     shape = final.shape
     for time_s, coverage, image, packed in recorder.snapshots:

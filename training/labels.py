@@ -23,8 +23,8 @@ import cv2
 import numpy as np
 from sklearn.cluster import DBSCAN
 
-from explorekit.grid import CellState
-from explorekit.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
+from explorekit.engine.grid import CellState
+from explorekit.nn.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
 from explorekit.validation import ConfigError, check_range
 
 LABEL_RULE_VERSION = "luperto2024-dbscan-v1/reachable-area"

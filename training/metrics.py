@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from explorekit.model import CLASS_NAMES, EXPLORED
+from explorekit.nn.model import CLASS_NAMES, EXPLORED
 
 
 def binary_metrics(y_true: np.ndarray, p_explored: np.ndarray, threshold: float = 0.5) -> dict[str, Any]:

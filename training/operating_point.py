@@ -15,7 +15,7 @@ import math
 import numpy as np
 import torch
 
-from explorekit.model import EXPLORED, NOT_EXPLORED
+from explorekit.nn.model import EXPLORED, NOT_EXPLORED
 
 
 def lowest_threshold(labels: np.ndarray, scores: np.ndarray, max_false_explored: float) -> float:

@@ -33,12 +33,12 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from explorekit.render import MapImageError, read_map_image
-from explorekit.transform import ImageTransform
+from explorekit.engine.transform import ImageTransform
+from explorekit.nn.render import MapImageError, read_map_image
 
 if TYPE_CHECKING:
-    from explorekit.cam import CamResult
-    from explorekit.model import Classifier
+    from explorekit.nn.cam import CamResult
+    from explorekit.nn.model import Classifier
 
 IMAGE_SUFFIXES = frozenset({".png", ".pgm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"})
 LABEL_FOLDERS = ("EXPLORED", "NOT_EXPLORED")
@@ -198,7 +198,7 @@ def p_explored(classifier: Classifier, images: np.ndarray, batch_size: int = 16)
     """P(explored) of every model input, forward only, in batches on the CPU."""
     import torch
 
-    from explorekit.model import configure_torch_threads
+    from explorekit.nn.model import configure_torch_threads
     from training.train import predict
 
     configure_torch_threads()
@@ -208,10 +208,10 @@ def p_explored(classifier: Classifier, images: np.ndarray, batch_size: int = 16)
 def not_explored_cam(classifier: Classifier, image: np.ndarray) -> CamResult:
     """The ``not-explored`` Grad-CAM of one model input (in [0, 1], input size) and P(explored) of the same pass.
 
-    The forward-only CAM where it equals Grad-CAM (``explorekit.cam.fast_path_problem``), else the
+    The forward-only CAM where it equals Grad-CAM (``explorekit.nn.cam.fast_path_problem``), else the
     library's; eager, as a one-off command gains nothing from building the TorchScript copy.
     """
-    from explorekit.cam import fast_gradcam, fast_path_problem, library_cam
+    from explorekit.nn.cam import fast_gradcam, fast_path_problem, library_cam
 
     x = classifier.preprocess(image)
     if fast_path_problem(classifier.module, classifier.module.features[-1]) is None:
@@ -309,9 +309,9 @@ def predict_termination(
 
     See the module docstring for what goes to ``out_dir`` (default ``new_output_dir``). Raises
     ``TerminationInputError`` for a missing path, an empty folder or unusable images (before anything
-    is written) and ``explorekit.model.CheckpointError`` for a missing or incompatible checkpoint.
+    is written) and ``explorekit.nn.model.CheckpointError`` for a missing or incompatible checkpoint.
     """
-    from explorekit.model import load_checkpoint
+    from explorekit.nn.model import load_checkpoint
 
     files = find_map_files(paths)
     classifier = load_checkpoint(checkpoint)
@@ -363,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: a new outputs/predict-termination/<time>)")
     parser.add_argument("--saliency", action="store_true", help="also write each image's not-explored Grad-CAM heat")
     args = parser.parse_args(argv)
-    from explorekit.model import CheckpointError
+    from explorekit.nn.model import CheckpointError
 
     try:
         report = predict_termination(args.paths, args.checkpoint, args.out, saliency=args.saliency)
@@ -421,7 +421,7 @@ def saliency_agreement(
     (default: a new ``outputs/saliency-agreement/<time>``). Maps where either heat is constant have
     no correlation (NaN) and are left out of the median.
     """
-    from explorekit.model import load_checkpoint
+    from explorekit.nn.model import load_checkpoint
 
     pairs = manifest_maps(manifest, split)
     classifier = load_checkpoint(checkpoint)
@@ -476,7 +476,7 @@ def agreement_main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="output folder (default: a new outputs/saliency-agreement/<time>)")
     parser.add_argument("--overlays", type=int, default=4, help="maps shown in overlays.png (default: 4)")
     args = parser.parse_args(argv)
-    from explorekit.model import CheckpointError
+    from explorekit.nn.model import CheckpointError
 
     try:
         report = saliency_agreement(args.manifest, args.checkpoint, args.out, split=args.split, overlays=args.overlays)

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from explorekit.render import read_map_image, snap_levels
+from explorekit.nn.render import read_map_image, snap_levels
 from training.data import DatasetError
 
 FIELDS = ("path", "split", "label", "building", "run", "time_s", "coverage", "published_prediction", "saliency", "source")

@@ -26,9 +26,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from explorekit.maps import load_map_server
-from explorekit.render import (FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, frame_map_image, load_map_image, read_map_image,
-                               snap_levels)
+from explorekit.engine.maps import load_map_server
+from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, frame_map_image, load_map_image, read_map_image, snap_levels
 
 REAL_METRES_PER_PIXEL = 0.05  # the real snapshots of ../shared/maps/real_sequences
 FRAMED_SIZE = 256

@@ -16,7 +16,7 @@ import numpy as np
 
 def sequence_probabilities(folder: Path, checkpoint: Path | None = None) -> list[tuple[str, float]]:
     """(file name, P(explored)) for every PNG in ``folder``, in name order (the run order)."""
-    from explorekit.model import configure_torch_threads, load_checkpoint
+    from explorekit.nn.model import configure_torch_threads, load_checkpoint
 
     files = sorted(folder.glob("*.png"))
     if not files:

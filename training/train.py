@@ -4,8 +4,8 @@
 cross entropy or episode-balanced batches (``training.sampling``), 90° rotation, flip and zoom-out
 augmentation, early stopping on validation loss. A resume state is saved every ``save_every_steps`` steps and
 after every epoch in ``output_dir``; rerunning the same command continues from it and reaches the same step
-count as an uninterrupted run. The best validation model is written as an ``explorekit.model`` checkpoint with the label-rule version, the
-training-data summary and the validation and test (held-out buildings) metrics. MLflow receives the
+count as an uninterrupted run. The best validation model is written as an ``explorekit.nn.model`` checkpoint
+with the label-rule version, the training-data summary and the validation and test (held-out buildings) metrics. MLflow receives the
 curves, the confusion matrix, ROC and PR figures, and the manifest; the checkpoint is written first,
 so a tracking failure loses nothing.
 """
@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from explorekit.input_encoding import ENCODINGS, encode
-from explorekit.model import (
+from explorekit.nn.input_encoding import ENCODINGS, encode
+from explorekit.nn.model import (
     CLASS_NAMES,
     OUTPUT_STRIDES,
     CheckpointMetadata,

@@ -18,11 +18,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from explorekit.cell_queries import any_bordering, any_in_state
-from explorekit.grid import CellState, OccupancyGrid, Pose2D, unknown_like
-from explorekit.maps import GroundTruthMap, StartPoseError, traversable_mask
+from explorekit.engine.cell_queries import any_bordering, any_in_state
+from explorekit.engine.grid import CellState, Pose2D, unknown_like
+from explorekit.engine.maps import GroundTruthMap, StartPoseError, traversable_mask
+from explorekit.engine.sensing import LidarConfig, beam_stops, new_evidence, scan_into
 from explorekit.protocols import Goal, Observation, ScanEvent, StepResult
-from explorekit.sensing import LidarConfig, beam_stops, new_evidence, scan_into
 from explorekit.validation import check_range
 
 

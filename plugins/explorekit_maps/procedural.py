@@ -30,8 +30,8 @@ from typing import ClassVar
 import cv2
 import numpy as np
 
-from explorekit.grid import CellState, OccupancyGrid
-from explorekit.maps import GroundTruthMap, save_map_server
+from explorekit.engine.grid import CellState, OccupancyGrid
+from explorekit.engine.maps import GroundTruthMap, save_map_server
 from explorekit.validation import ConfigError, check_range
 
 OUTSIDE = 0

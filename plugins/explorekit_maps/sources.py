@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
-from explorekit.maps import GroundTruthMap, load_map_server
+from explorekit.engine.maps import GroundTruthMap, load_map_server
 from explorekit.validation import ConfigError
 
 DATA = Path(__file__).parent / "data"
@@ -43,7 +43,7 @@ class MapServerFolder:
     """Any ROS map_server map: a YAML file next to its PNG/PGM image.
 
     A real SLAM map keeps its unknown cells (unexplored edges, ray fans, specks): they are outside the
-    world, never entered, seen through or counted as reachable (``explorekit.maps``).
+    world, never entered, seen through or counted as reachable (``explorekit.engine.maps``).
     """
 
     name: ClassVar[str] = "map_server"

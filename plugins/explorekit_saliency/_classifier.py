@@ -16,21 +16,21 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from explorekit.grid import UNKNOWN, OccupancyGrid
-from explorekit.render import DEFAULT_SIZE, RenderedMap, grid_digest
-from explorekit.saliency import SaliencyMap, make_saliency_map
+from explorekit.engine.grid import UNKNOWN, OccupancyGrid
+from explorekit.nn.render import DEFAULT_SIZE, RenderedMap, grid_digest
+from explorekit.nn.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import ConfigError, check_range
 
 if TYPE_CHECKING:
-    from explorekit.cam import CamResult, ClassifierSaliencyMap
-    from explorekit.model import Classifier
+    from explorekit.nn.cam import CamResult, ClassifierSaliencyMap
+    from explorekit.nn.model import Classifier
 
 
 @dataclass
 class ClassifierConfig:
     """Options common to providers that run the termination classifier.
 
-    ``checkpoint``: the checkpoint file (``None`` → ``explorekit.model.DEFAULT_CHECKPOINT``).
+    ``checkpoint``: the checkpoint file (``None`` → ``explorekit.nn.model.DEFAULT_CHECKPOINT``).
     ``theta``: the saliency-area threshold θ. ``threshold``: P(explored) at or above which the map
     counts as explored and the last not-explored saliency is reused. ``every_k``: recompute on
     every k-th call only, returning the previous map in between. ``recompute_fraction``: recompute
@@ -59,7 +59,7 @@ class ClassifierSaliencyBase:
     """Renders the known grid, runs ``_cam`` every k-th call and applies the paper's reuse rule."""
 
     def __init__(self, config: ClassifierConfig, *, seed: int = 0, use_classifier: bool = True) -> None:
-        from explorekit.model import get_classifier
+        from explorekit.nn.model import get_classifier
 
         self.config = config
         self.seed = seed
@@ -109,7 +109,7 @@ class ClassifierSaliencyBase:
 
     def _fresh(self, known: OccupancyGrid) -> SaliencyMap:
         """The not-explored saliency of ``known``, or the last one once the classifier says explored."""
-        from explorekit.cam import ClassifierSaliencyMap
+        from explorekit.nn.cam import ClassifierSaliencyMap
 
         assert self.classifier is not None
         rendered = self.render(known)

@@ -5,12 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
-from explorekit.render import RenderedMap
+from explorekit.nn.render import RenderedMap
 from explorekit.validation import check_choice
 from explorekit_saliency._classifier import ClassifierConfig, ClassifierSaliencyBase
 
 if TYPE_CHECKING:
-    from explorekit.cam import CamResult
+    from explorekit.nn.cam import CamResult
 
 IMPLS = ("auto", "fast", "pytorch_grad_cam")
 
@@ -19,9 +19,9 @@ class GradCamSaliency(ClassifierSaliencyBase):
     """Grad-CAM of the termination classifier's ``not-explored`` class (the paper's saliency).
 
     ``impl``: ``fast`` is the forward-only CAM, exact on the last feature block of EfficientNet
-    (see ``explorekit.cam``); ``pytorch_grad_cam`` runs the library (forward + backward); ``auto``
+    (see ``explorekit.nn.cam``); ``pytorch_grad_cam`` runs the library (forward + backward); ``auto``
     takes ``fast`` where it is exact and the library elsewhere. ``torchscript`` runs the forward-only
-    CAM through the classifier's frozen TorchScript copy (``explorekit.frozen_features``: 1.4× faster at
+    CAM through the classifier's frozen TorchScript copy (``explorekit.nn.frozen_features``: 1.4× faster at
     500 px, 2.2× at 128 px, equal to float rounding, 3–4 s to build once per process); ``false`` runs
     the eager network.
     """
@@ -39,7 +39,7 @@ class GradCamSaliency(ClassifierSaliencyBase):
             check_choice("saliency.impl", self.impl, IMPLS)
 
     def __init__(self, config: GradCamSaliency.Config, *, seed: int = 0) -> None:
-        from explorekit.cam import CamError, fast_path_problem, resolve_layer
+        from explorekit.nn.cam import CamError, fast_path_problem, resolve_layer
 
         super().__init__(config, seed=seed)
         model = self.classifier.module
@@ -49,7 +49,7 @@ class GradCamSaliency(ClassifierSaliencyBase):
         self.uses_fast_path = problem is None and config.impl != "pytorch_grad_cam"
 
     def _cam(self, rendered: RenderedMap) -> CamResult:
-        from explorekit.cam import fast_gradcam, library_cam
+        from explorekit.nn.cam import fast_gradcam, library_cam
 
         x = self.classifier.preprocess(rendered.image)
         if self.uses_fast_path:
@@ -67,13 +67,13 @@ class GradCamPlusPlusSaliency(ClassifierSaliencyBase):
         target_layer: str = "features.-1"
 
     def __init__(self, config: GradCamPlusPlusSaliency.Config, *, seed: int = 0) -> None:
-        from explorekit.cam import resolve_layer
+        from explorekit.nn.cam import resolve_layer
 
         super().__init__(config, seed=seed)
         resolve_layer(self.classifier.module, config.target_layer)
 
     def _cam(self, rendered: RenderedMap) -> CamResult:
-        from explorekit.cam import library_cam
+        from explorekit.nn.cam import library_cam
 
         x = self.classifier.preprocess(rendered.image)
         return library_cam(self.classifier, x, "gradcam_pp", self.config.target_layer)

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from explorekit.grid import OccupancyGrid
-from explorekit.saliency import SaliencyMap
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.nn.saliency import SaliencyMap
 
 
 class NoSaliency:

@@ -27,14 +27,14 @@ from typing import TYPE_CHECKING, ClassVar
 import cv2
 import numpy as np
 
-from explorekit.grid import OccupancyGrid
-from explorekit.render import RenderedMap, fit_transform
-from explorekit.saliency import SaliencyMap, make_saliency_map
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.nn.render import RenderedMap, fit_transform
+from explorekit.nn.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import check_choice, check_range
 from explorekit_saliency._classifier import ClassifierConfig, ClassifierSaliencyBase
 
 if TYPE_CHECKING:
-    from explorekit.cam import CamResult
+    from explorekit.nn.cam import CamResult
 
 STATISTICS = ("match_gradcam", "relu_field")
 FEATURE_STRIDE = 32
@@ -67,7 +67,7 @@ class RandomSaliency(ClassifierSaliencyBase):
         return self.rng.standard_normal((self.blob_cells, self.blob_cells)).astype(np.float32)
 
     def _cam(self, rendered: RenderedMap) -> CamResult:
-        from explorekit.cam import CamResult, fast_gradcam
+        from explorekit.nn.cam import CamResult, fast_gradcam
 
         assert self.classifier is not None
         reference = fast_gradcam(self.classifier, self.classifier.preprocess(rendered.image))
@@ -79,7 +79,7 @@ class RandomSaliency(ClassifierSaliencyBase):
     def _fresh(self, known: OccupancyGrid) -> SaliencyMap:
         if self.config.statistics == "match_gradcam":
             return super()._fresh(known)
-        from explorekit.cam import normalise_like_library
+        from explorekit.nn.cam import normalise_like_library
 
         heat = normalise_like_library(self.random_noise(), (self.image_size, self.image_size))
         return make_saliency_map(heat, fit_transform(known, self.image_size), self.config.theta, None)

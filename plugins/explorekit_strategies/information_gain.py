@@ -15,9 +15,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from explorekit.grid import OccupancyGrid
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.engine.sensing import count_visible_unknown
 from explorekit.protocols import DecisionContext
-from explorekit.sensing import count_visible_unknown
 from explorekit.validation import check_range
 
 

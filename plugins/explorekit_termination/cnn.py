@@ -13,12 +13,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
+from explorekit.nn.render import grid_digest
 from explorekit.protocols import DecisionState
-from explorekit.render import grid_digest
 from explorekit.validation import check_choice, check_range
 
 if TYPE_CHECKING:
-    from explorekit.model import Classifier
+    from explorekit.nn.model import Classifier
 
 MODES = ("record", "stop")
 
@@ -30,7 +30,7 @@ class CnnTermination:
 
     @dataclass
     class Config:
-        """``checkpoint``: the classifier file (``None`` → ``explorekit.model.DEFAULT_CHECKPOINT``).
+        """``checkpoint``: the classifier file (``None`` → ``explorekit.nn.model.DEFAULT_CHECKPOINT``).
         ``threshold``: P(explored) at or above which the map is explored. ``mode``: ``record`` or
         ``stop``. ``every_k``: run on the first and every k-th call; other calls repeat the last verdict.
         """
@@ -46,7 +46,7 @@ class CnnTermination:
             check_range("termination.cnn.every_k", self.every_k, low=1, integer=True)
 
     def __init__(self, config: CnnTermination.Config) -> None:
-        from explorekit.model import get_classifier
+        from explorekit.nn.model import get_classifier
 
         self.config = config
         self.classifier: Classifier = get_classifier(config.checkpoint)
@@ -70,7 +70,7 @@ class CnnTermination:
 
     def _probability(self, state: DecisionState) -> tuple[float, str]:
         """P(explored) and where it came from: ``saliency`` (shared) or ``network`` (own forward)."""
-        from explorekit.cam import ClassifierSaliencyMap
+        from explorekit.nn.cam import ClassifierSaliencyMap
 
         digest = grid_digest(state.known)
         saliency = state.saliency

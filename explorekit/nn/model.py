@@ -6,7 +6,7 @@ holding the weights, their sha256 and the metadata that training and inference m
 data summary, metrics). ``load_checkpoint`` refuses anything else with a ``CheckpointError``.
 
 Preprocessing: the grey map image (uint8) becomes three channels in [0, 1] by the checkpoint's
-``encoding`` (``explorekit.input_encoding``: the grey value copied three times, or grey, frontier
+``encoding`` (``explorekit.nn.input_encoding``: the grey value copied three times, or grey, frontier
 and occupied masks), normalised with the ImageNet mean/std, the statistics of the pretrained
 weights the paper fine-tuned; the values used are stored in the checkpoint, and inference reads
 them from there.
@@ -34,12 +34,12 @@ import numpy as np
 import torch
 import torchvision
 
-from explorekit.input_encoding import ENCODINGS, encode
-from explorekit.render import DEFAULT_MARGIN_M, DEFAULT_SIZE
+from explorekit.nn.input_encoding import ENCODINGS, encode
+from explorekit.nn.render import DEFAULT_MARGIN_M, DEFAULT_SIZE
 
 if TYPE_CHECKING:
-    from explorekit.grid import OccupancyGrid
-    from explorekit.render import RenderedMap
+    from explorekit.engine.grid import OccupancyGrid
+    from explorekit.nn.render import RenderedMap
 
 ARCHITECTURE = "torchvision.efficientnet_b1"
 CLASS_NAMES: tuple[str, str] = ("not-explored", "explored")
@@ -51,7 +51,7 @@ CHECKPOINT_FORMAT_VERSION = 1
 OUTPUT_STRIDES: tuple[int, ...] = (32, 16)
 # features[6] is B1's last downsampling stage (stride 16 → 32); its first block's depthwise conv strides.
 _LAST_DOWNSAMPLING = 6
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "data" / "termination_b1.pt"
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "data" / "termination_b1.pt"
 TRAIN_HINT = "train one with `python -m training.train` (see training/MODEL_CARD.md) or select one with classifier.checkpoint=<path>"
 THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
 MAX_DEFAULT_THREADS = 8
@@ -135,15 +135,15 @@ class Classifier:
         """Cells per side of the last feature map, the resolution of its CAM before upsampling."""
         return math.ceil(self.input_size / self.metadata.output_stride)
 
-    def render(self, known: "OccupancyGrid") -> "RenderedMap":
+    def render(self, known: OccupancyGrid) -> RenderedMap:
         """The model input of a known grid, drawn as this checkpoint's training images were."""
-        from explorekit.render import render_grid, render_options
+        from explorekit.nn.render import render_grid, render_options
 
         return render_grid(known, self.input_size, **render_options(self.metadata.render))
 
-    def frame(self, grey: np.ndarray) -> "RenderedMap":
+    def frame(self, grey: np.ndarray) -> RenderedMap:
         """The model input of an external grey map image (``render.frame_map_image``), with its pixel transform."""
-        from explorekit.render import DEFAULT_MARGIN_FRACTION, frame_map_image
+        from explorekit.nn.render import DEFAULT_MARGIN_FRACTION, frame_map_image
 
         options = self.metadata.render
         return frame_map_image(grey, self.input_size, float(options.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
@@ -151,7 +151,7 @@ class Classifier:
 
     def load_image(self, path: str | Path) -> np.ndarray:
         """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""
-        from explorekit.render import read_map_image
+        from explorekit.nn.render import read_map_image
 
         return self.frame(read_map_image(path)).image
 

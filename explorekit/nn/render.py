@@ -26,8 +26,8 @@ from typing import Any, Literal, NamedTuple
 import cv2
 import numpy as np
 
-from explorekit.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
-from explorekit.transform import ImageTransform
+from explorekit.engine.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from explorekit.engine.transform import ImageTransform
 
 UNKNOWN_GREY = 205
 FREE_GREY = 254

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from explorekit.transform import ImageTransform
+from explorekit.engine.transform import ImageTransform
 from explorekit.validation import ContractViolation
 
 

@@ -16,9 +16,9 @@ import math
 import numba
 import numpy as np
 
-from explorekit.frontiers import Frontier, frontier_mask
-from explorekit.grid import OccupancyGrid
-from explorekit.maps import traversable_mask
+from explorekit.engine.frontiers import Frontier, frontier_mask
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.engine.maps import traversable_mask
 
 BLOCK = 32
 

@@ -19,11 +19,11 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from explorekit import sweep_progress
+from explorekit.experiments import sweep_progress
 from explorekit.results import RESULT_FILE, RunResult, failed_result, format_table, write_result
 
 IGNORED_FOR_KEY = ("output_dir", "tracking", "runner")
-CODE_ROOTS = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "plugins")
+CODE_ROOTS = (Path(__file__).resolve().parents[1], Path(__file__).resolve().parents[2] / "plugins")
 
 
 class JobFailed(RuntimeError):
@@ -72,7 +72,7 @@ def _checkpoints(node: Any, where: str) -> list[tuple[str, Path]]:
     found = []
     for key, value in node.items():
         if key == "checkpoint":
-            from explorekit.model import DEFAULT_CHECKPOINT
+            from explorekit.nn.model import DEFAULT_CHECKPOINT
 
             found.append((where, Path(value).expanduser() if value else DEFAULT_CHECKPOINT))
         else:
@@ -134,8 +134,8 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
 
 
 def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dict[str, Any]:
+    from explorekit.experiments.tracking import MlflowObserver, find_complete_run, git_commit, resolve_tracking_uri
     from explorekit.runner import run_episode
-    from explorekit.tracking import MlflowObserver, find_complete_run, git_commit, resolve_tracking_uri
 
     raw = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(raw, dict)
@@ -177,7 +177,7 @@ def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dic
 
 def _record_failure(raw, key, job, exc, uri, experiment, tags):  # noqa: PLR0913
     """Write a failed job's result, then log it when the store answers; returns the result."""
-    from explorekit.tracking import log_run_folder
+    from explorekit.experiments.tracking import log_run_folder
 
     result = failed_result(raw, f"{type(exc).__name__}: {exc}", traceback.format_exc())
     write_result(result, job.output_dir, [], extra={"config_key": key})

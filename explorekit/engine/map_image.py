@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from explorekit.grid import FREE, OCCUPIED, OccupancyGrid
+from explorekit.engine.grid import FREE, OCCUPIED, OccupancyGrid
 
 
 def map_with_trajectory(known: OccupancyGrid, trajectory_xy: np.ndarray) -> np.ndarray:

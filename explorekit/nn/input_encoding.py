@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import torch
 
-from explorekit.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
+from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
 
 ENCODINGS: tuple[str, ...] = ("grey", "frontier")
 # A downscaled pixel mixes the cells it covers: at least ~70% free reads as free, and anything between

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 import yaml
 
-from explorekit.grid import CellState, OccupancyGrid, Pose2D
+from explorekit.engine.grid import CellState, OccupancyGrid, Pose2D
 
 REQUIRED_KEYS = ("image", "resolution", "origin")
 KNOWN_KEYS = frozenset({"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"})

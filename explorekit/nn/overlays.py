@@ -17,9 +17,9 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from explorekit.grid import OccupancyGrid
-from explorekit.render import render_in_frame
-from explorekit.saliency import SaliencyMap
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.nn.render import render_in_frame
+from explorekit.nn.saliency import SaliencyMap
 
 HEAT_CMAP = "jet"
 VALUE_CMAP = "viridis"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from explorekit.comparison import (
+from explorekit.experiments.comparison import (
     A_COLUMNS,
     ALPHA,
     CANNOT_TELL,
@@ -45,9 +45,9 @@ from explorekit.comparison import (
     termination_savings,
     termination_timing,
 )
+from explorekit.experiments.tracking import resolve_tracking_uri, tracking_client, with_retries
+from explorekit.nn.saliency_stats import DEFAULT_BEFORE_COVERAGE, SUMMARY_KEYS
 from explorekit.results import RESULT_FILE
-from explorekit.saliency_stats import DEFAULT_BEFORE_COVERAGE, SUMMARY_KEYS
-from explorekit.tracking import resolve_tracking_uri, tracking_client, with_retries
 
 HEADERS = {"T_bar": "T̄"}
 

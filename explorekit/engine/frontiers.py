@@ -8,8 +8,8 @@ import cv2
 import numba
 import numpy as np
 
-from explorekit.cell_queries import which_bordering
-from explorekit.grid import CellState, OccupancyGrid
+from explorekit.engine.cell_queries import which_bordering
+from explorekit.engine.grid import CellState, OccupancyGrid
 
 _RING = np.ones((3, 3), dtype=np.uint8)
 _SNAP_WINDOWS_ARRAY = np.array([2, 5, 10, 20, 40, 80], dtype=np.int64)

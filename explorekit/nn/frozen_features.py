@@ -20,7 +20,7 @@ import weakref
 
 import torch
 
-from explorekit.model import Classifier
+from explorekit.nn.model import Classifier
 
 _PROFILED_RUNS = 2
 _FROZEN: weakref.WeakKeyDictionary[Classifier, dict[tuple[int, ...], torch.jit.ScriptModule]] = weakref.WeakKeyDictionary()

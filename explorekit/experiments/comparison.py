@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from explorekit.metrics import A_LEVELS
+from explorekit.engine.metrics import A_LEVELS
 
 COLUMNS: tuple[str, ...] = tuple(f"A_{x}" for x in A_LEVELS) + ("T_bar",)
 A_COLUMNS: tuple[str, ...] = COLUMNS[:-1]
 STRATEGY_LABELS = {"nf": "NF", "ig": "IG", "ig_star": "IG*"}
-PAPER_TABLE = Path(__file__).parent / "data" / "paper_table1.csv"
+PAPER_TABLE = Path(__file__).resolve().parents[1] / "data" / "paper_table1.csv"
 # The table1 buildings set against the paper's e1, e2 and e3 (by size and layout: conf/experiment/table1.yaml).
 PAPER_ENVIRONMENTS = {"kth_50052750": "e1", "kth_50052748": "e2", "kth_50052752": "e3"}
 
@@ -46,7 +46,7 @@ class RunRow:
     curve_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     curve_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
     end_s: float | None = None  # the run's final simulated time
-    saliency: dict[str, float] = field(default_factory=dict)  # explorekit.saliency_stats.summarise_saliency
+    saliency: dict[str, float] = field(default_factory=dict)  # explorekit.nn.saliency_stats.summarise_saliency
     reachable_m2: float | None = None  # the area that coverage is measured against
     run_dir: str | None = None  # the run's folder, where its result.json was written
     saliency_provider: str = "none"  # the run's saliency.name

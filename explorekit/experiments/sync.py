@@ -10,8 +10,8 @@ import argparse
 import json
 from pathlib import Path
 
+from explorekit.experiments.tracking import ensure_experiment, log_run_folder, resolve_tracking_uri, tracking_client, with_retries
 from explorekit.results import RESULT_FILE
-from explorekit.tracking import ensure_experiment, log_run_folder, resolve_tracking_uri, tracking_client, with_retries
 
 
 class SyncError(ValueError):

@@ -23,9 +23,9 @@ import numpy as np
 import torch
 import torchvision
 
-from explorekit.frozen_features import frozen_features
-from explorekit.model import EXPLORED, NOT_EXPLORED, Classifier
-from explorekit.saliency import SaliencyMap
+from explorekit.nn.frozen_features import frozen_features
+from explorekit.nn.model import EXPLORED, NOT_EXPLORED, Classifier
+from explorekit.nn.saliency import SaliencyMap
 
 DEFAULT_TARGET_LAYER = "features.-1"
 # scale_cam_image's normalisation epsilon; matching it keeps the fast path equal to the library.
@@ -108,7 +108,7 @@ def fast_gradcam(
     """Grad-CAM of ``target_class`` on ``model.features[-1]`` from one forward pass, no backward.
 
     ``frozen`` runs the features through the classifier's frozen TorchScript copy
-    (``explorekit.frozen_features``: BatchNorm folded, fused kernels), else through the eager module.
+    (``explorekit.nn.frozen_features``: BatchNorm folded, fused kernels), else through the eager module.
     Raises ``CamError`` when the network is not one where this equals Grad-CAM.
     """
     model = classifier.module

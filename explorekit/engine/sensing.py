@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from explorekit.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from explorekit.engine.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.validation import check_range
 
 # How far past a boundary met in the world (cells) the misregistered write looks for it: far below a cell,

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from explorekit.grid import FREE
+from explorekit.engine.grid import FREE
 
 A_LEVELS: tuple[int, ...] = (30, 50, 70, 90, 95, 99)
 

@@ -1,0 +1,1 @@
+"""The learned half: the termination classifier (EfficientNet-B1), map rendering and framing, CAMs and saliency areas."""
