@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import csv
+import json
 from collections import Counter
 from pathlib import Path
 
 import pytest
 
-from training.data import DatasetError
+from training.combine import combine
+from training.data import DatasetError, load_split, read_manifest
 from training.published import write_dataset
 
 SOURCE = Path(__file__).resolve().parents[2] / "shared" / "maps" / "published_kth_mit"
@@ -36,3 +38,19 @@ def test_environments_stay_in_one_split_and_val_keeps_every_snapshot(tmp_path) -
 def test_a_folder_without_the_collection_manifest_is_named(tmp_path) -> None:
     with pytest.raises(DatasetError, match="has no manifest.csv"):
         write_dataset(tmp_path, tmp_path / "out")
+
+
+def test_combined_data_sets_read_as_one_with_their_buildings_kept_apart(tmp_path) -> None:
+    first = write_dataset(SOURCE, tmp_path / "a")
+    write_dataset(SOURCE, tmp_path / "b")
+    (tmp_path / "b" / "generate_config.json").write_text(json.dumps({"labels": {"max_missing_fraction": 0.02}}))
+    combine(tmp_path / "both", [tmp_path / "a", tmp_path / "b"])
+    rows = read_manifest(tmp_path / "both")
+    assert len(rows) == 2 * len(first)
+    assert {r["source"] for r in rows} == {"a", "b"}
+    assert len({r["building"] for r in rows}) == 2 * len({r["building"] for r in first})
+    val = load_split(tmp_path / "both", rows[:1] + [r for r in rows if r["source"] == "b"][:1], "train", 64, heat=True)
+    assert val.images.shape == (2, 64, 64) and val.heat.any()
+    (tmp_path / "a" / "generate_config.json").write_text(json.dumps({"labels": {"max_missing_fraction": 0.05}}))
+    with pytest.raises(DatasetError, match="different rules"):
+        combine(tmp_path / "again", [tmp_path / "a", tmp_path / "b"])

@@ -1,7 +1,12 @@
 """Training-data options: augmentation and the named procedural sets of the generation config."""
 
+import csv
+from pathlib import Path
+
 import numpy as np
 
+from explorekit.nn.render import frame_map_image, read_map_image
+from training.artefacts import draw_artefacts
 from training.buildings import buildings_of
 from training.data import augment
 
@@ -42,3 +47,33 @@ def test_procedural_sets_are_named_groups_with_their_own_options():
     small_set = {"name": "x", "count": 1, "options": {"min_side_m": 14.0, "max_side_m": 16.0}}
     (small,) = buildings_of("train", {"procedural_sets": [small_set]}, 0, 0.0)
     assert max(small.load({}).grid.shape) <= (16.0 + 2 * 5.0) / 0.1 + 4  # a side of at most 16 m plus the 5 m margins
+
+
+def _published_map() -> np.ndarray:
+    """A framed explored map of the published collection at 256 px, three grey levels."""
+    source = Path(__file__).resolve().parents[2] / "shared" / "maps" / "published_kth_mit"
+    rows = [r for r in csv.DictReader((source / "manifest.csv").open(newline="")) if r["label"] == "explored"]
+    return frame_map_image(read_map_image(source / rows[0]["file"]), 256, 0.1, "levels").image
+
+
+def test_artefacts_speck_the_free_space_and_ray_into_the_unknown_without_breaking_walls():
+    image = _published_map()
+    rng = np.random.default_rng(3)
+    drawn = [draw_artefacts(image, rng) for _ in range(20)]
+    for out in drawn:
+        assert set(np.unique(out)) <= {0, 205, 254}
+        assert np.all(out[image == 0] == 0)  # walls stay whole
+        changed = out != image
+        assert np.all((image[changed] == 254) | ((image[changed] == 205) & (out[changed] == 254)))
+    assert any(np.count_nonzero((image == 254) & (out == 0)) > 100 for out in drawn)
+    assert any(np.count_nonzero((image == 254) & (out == 205)) > 100 for out in drawn)
+    assert any(np.count_nonzero((image == 205) & (out == 254)) > 10 for out in drawn)
+    assert np.array_equal(draw_artefacts(image, np.random.default_rng(3)), drawn[0])
+
+
+def test_augment_draws_artefacts_on_the_given_share_of_images():
+    images = np.repeat(_published_map()[None], 40, axis=0)
+    clean = augment(images, np.random.default_rng(0))
+    specked = augment(images, np.random.default_rng(0), artefact_probability=0.5)
+    differs = [not np.array_equal(np.sort(a.ravel()), np.sort(b.ravel())) for a, b in zip(clean, specked)]
+    assert 8 <= sum(differs) <= 32

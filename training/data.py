@@ -20,6 +20,7 @@ import numpy as np
 
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.render import UNKNOWN_GREY, MapImageError, frame_map_image, read_map_image, sample_in_frame, shrink, snap_levels
+from training.artefacts import draw_artefacts
 
 
 class DatasetError(ValueError):
@@ -95,7 +96,7 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
             zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False, levels: bool = False,
-            heat: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+            heat: np.ndarray | None = None, artefact_probability: float = 0.0) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
 
     With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
@@ -104,7 +105,8 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
     which otherwise tells buildings apart rather than explored maps from unexplored ones. With
     ``levels`` the shrunk image is snapped back to the three grey levels, like the model inputs.
     ``heat`` (aligned with ``images``) gets the same turns, flips and zoom and is returned beside them;
-    the random draws do not depend on it.
+    the random draws do not depend on it. With ``artefact_probability`` the image then gets the specks
+    and free rays of a real SLAM map (``training.artefacts``); its heat is left as it is.
     """
     out = np.empty_like(images)
     heat_out = None if heat is None else np.empty_like(heat)
@@ -127,6 +129,8 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
                                                                                interpolation=cv2.INTER_AREA)
                 zoomed.append(heat_canvas)
             layers = zoomed
+        if artefact_probability > 0 and rng.random() < artefact_probability:
+            layers[0] = draw_artefacts(np.ascontiguousarray(layers[0]), rng)
         out[i] = layers[0]
         if heat_out is not None:
             heat_out[i] = layers[1]

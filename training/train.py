@@ -70,6 +70,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
+    check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
     check_choice("downscale", cfg["downscale"], ("area", "walls", "levels"))
     check_choice("output_stride", cfg["output_stride"], OUTPUT_STRIDES)
     check_range("margin_fraction", cfg["margin_fraction"], low=0.0, high=10.0)
@@ -316,7 +317,8 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
     cfg, device, model, split = session.cfg, session.device, session.model, session.splits["train"]
     interpolation = str(cfg["downscale"])
     augmented = augment(split.images[idx], step_rng, float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]),
-                        interpolation in ("walls", "levels"), interpolation == "levels", None if split.heat is None else split.heat[idx])
+                        interpolation in ("walls", "levels"), interpolation == "levels", None if split.heat is None else split.heat[idx],
+                        float(cfg["artefact_probability"]))
     images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
     targets = torch.from_numpy(split.labels[idx]).to(device)
     with autocast(cfg, device):

@@ -23,6 +23,7 @@ late_weight: 0.0           # balance=episode: tilt an episode's not-explored dra
 saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
+artefact_probability: 0.0  # share of training images given the specks and free rays of real SLAM maps (training.artefacts)
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
 pretrained_head: false     # keep the pretrained file's 2-class head (continuing an earlier stage) instead of a fresh one
 device: auto               # auto: CUDA when present
