@@ -1,7 +1,7 @@
 """The ``explorekit`` command: ``run`` (the Hydra app), ``plugins`` and the report, sync and classifier commands.
 
 The only place that exits: library code raises typed errors, and ``main`` and the Hydra task turn
-them into a message and an exit status (2: bad input, 1: a failed run).
+them into a message and an exit status (2: bad input, 1: a failed run, or a sweep with a failed job).
 """
 
 from __future__ import annotations
@@ -118,10 +118,15 @@ def run(argv: list[str]) -> None:
     import hydra
 
     from explorekit.config import conf_dir
+    from explorekit.experiments.sweep_progress import last_sweep_counts
 
     app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(_hydra_task)
     sys.argv = ["explorekit run", *argv]
     app()
+    counts = last_sweep_counts()
+    if counts and counts["failed"]:
+        print(f"explorekit: {counts['failed']} job(s) of the sweep failed; rerun the sweep to run them again", file=sys.stderr)
+        raise SystemExit(1)
 
 
 def list_plugins() -> None:

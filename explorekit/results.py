@@ -188,6 +188,14 @@ def write_result(
     return output_dir / RESULT_FILE
 
 
+def rewrite_summary(output_dir: Path, summary: dict[str, Any]) -> Path:
+    """Replace ``result.json`` with ``summary`` (atomically), leaving the curve and decision log as they are:
+    how a sweep records, in a job's own partial record, that the scheduler killed the job."""
+    path = output_dir / RESULT_FILE
+    _atomic_write(path, json.dumps(_finite(summary), default=_json_default, indent=2) + "\n")
+    return path
+
+
 def failed_result(config: dict[str, Any], reason: str, error: str) -> RunResult:
     """The result of a job that failed before its episode could run (bad input, a crash in setup)."""
     map_section = config.get("map") or {}

@@ -70,7 +70,7 @@ def test_rerunning_a_sweep_skips_complete_jobs(smoke):
 def test_a_crashing_job_is_recorded_failed_and_the_sweep_goes_on(tmp_path):
     proc = cli(tmp_path, "run", "-m", "map=kth_50052754", "strategy.alpha=0.0,7.0", "hydra/launcher=joblib",
                f"hydra.sweep.dir={tmp_path / 's'}", "tracking.experiment=crash", check=False)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.returncode == 1 and "1 job(s) of the sweep failed" in proc.stderr, proc.stderr[-3000:]
     statuses = {}
     for path in (tmp_path / "s").glob("*/result.json"):
         summary = json.loads(path.read_text())

@@ -3,7 +3,8 @@
 In a sweep, a job never takes the sweep down: bad input or a crash is recorded as a ``failed``
 result with its traceback (on disk and in MLflow) and the other jobs go on. A job whose config
 already has a complete result in the tracking store (or in its folder) is skipped, so rerunning an
-interrupted sweep only runs what is missing.
+interrupted sweep only runs what is missing. A SIGTERM (the scheduler ending the job) ends the episode
+``failed`` with the reason ``terminated by the scheduler``, its partial curve written, and the job returns.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from explorekit.experiments import sweep_progress
+from explorekit.experiments.job_signals import sigterm_ends_the_job
 from explorekit.results import RESULT_FILE, RunResult, failed_result, format_table, write_result
 
 IGNORED_FOR_KEY = ("output_dir", "tracking", "runner")
@@ -50,6 +52,52 @@ class JobContext:
         """The sweep's folder (absolute), where the job-state files live."""
         path = Path(self.sweep_id)
         return path if path.is_absolute() else self.launch_dir / path
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """Where a job's run is logged: the resolved URI (None without tracking), the experiment and the run's tags."""
+
+    uri: str | None
+    experiment: str
+    tags: dict[str, str]
+
+
+def job_config(cfg: DictConfig) -> tuple[dict[str, Any], str]:
+    """A job's resolved config as plain data, and its ``config_key``."""
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(raw, dict)
+    return raw, config_key(raw)
+
+
+def job_tracking(raw: dict[str, Any], key: str, job: JobContext) -> Tracking:
+    """The tracking of a job with config ``raw``: the store from ``raw["tracking"]``, tags from ``job``."""
+    from explorekit.experiments.tracking import git_commit, resolve_tracking_uri
+
+    tracking = raw.get("tracking") or {}
+    uri = resolve_tracking_uri(tracking.get("uri"), job.launch_dir) if tracking.get("backend", "none") == "mlflow" else None
+    tags = {"git_commit": git_commit(str(job.launch_dir)), "job_num": str(job.job_num), "sweep_id": job.sweep_id,
+            "overrides": " ".join(job.overrides), "config_key": key, "label": str(raw.get("label") or "")}
+    return Tracking(uri, tracking.get("experiment", "explorekit"), tags)
+
+
+def complete_result(tracking: Tracking, key: str, output_dir: Path) -> str | None:
+    """Where a complete run of config ``key`` is: an MLflow run of the experiment, or ``output_dir``; None if none.
+
+    A store that does not answer counts as holding none (the job then runs) and says so on stderr.
+    """
+    from explorekit.experiments.tracking import find_complete_run
+
+    if tracking.uri:
+        try:
+            found = find_complete_run(tracking.uri, tracking.experiment, key)
+        except Exception as exc:  # noqa: BLE001 - an unreachable store must not stop the sweep
+            print(f"explorekit: cannot ask {tracking.uri} for complete runs ({type(exc).__name__}); running the job",
+                  file=sys.stderr)
+            found = None
+        if found:
+            return f"run {found}"
+    return str(output_dir) if _complete_on_disk(output_dir, key) else None
 
 
 def config_key(raw: dict[str, Any]) -> str:
@@ -116,16 +164,18 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
     Outside a sweep, bad input raises its error (``runner.INPUT_ERRORS``) and a failed run raises
     ``JobFailed`` once its files are written; in a sweep both are recorded and the summary returned.
 
-    In a sweep the job's state goes to ``sweep_progress`` and the sweep's counts are printed when it
-    starts and ends.
+    In a sweep the job's state goes to ``sweep_progress``, with a heartbeat while it runs, and the
+    sweep's counts are printed when it starts and ends.
     """
     if not job.multirun:
-        return _run(cfg, job, observers)
+        with sigterm_ends_the_job() as stop:
+            return _run(cfg, job, (*observers, stop))
     sweep_progress.record(job.sweep_dir, job.job_num, "running")
     print(f"[job {job.job_num}] started; {sweep_progress.progress_line(job.sweep_dir)}", flush=True)
     state = "failed"
     try:
-        summary = _run(cfg, job, observers)
+        with sweep_progress.heartbeat(job.sweep_dir, job.job_num), sigterm_ends_the_job() as stop:
+            summary = _run(cfg, job, (*observers, stop))
         state = {"skipped": "skipped", "failed": "failed"}.get(str(summary.get("status")), "done")
         return summary
     finally:
@@ -134,38 +184,24 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
 
 
 def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dict[str, Any]:
-    from explorekit.experiments.tracking import MlflowObserver, find_complete_run, git_commit, resolve_tracking_uri
+    from explorekit.experiments.tracking import MlflowObserver
     from explorekit.runner import run_episode
 
-    raw = OmegaConf.to_container(cfg, resolve=True)
-    assert isinstance(raw, dict)
-    key = config_key(raw)
-    tracking = raw.get("tracking") or {}
-    backend = tracking.get("backend", "none")
-    uri = resolve_tracking_uri(tracking.get("uri"), job.launch_dir) if backend == "mlflow" else None
-    experiment = tracking.get("experiment", "explorekit")
-    tags = {"git_commit": git_commit(str(job.launch_dir)), "job_num": str(job.job_num), "sweep_id": job.sweep_id,
-            "overrides": " ".join(job.overrides), "config_key": key, "label": str(raw.get("label") or "")}
+    raw, key = job_config(cfg)
+    tracking = job_tracking(raw, key, job)
     if job.multirun:
-        done = None
-        if uri:
-            try:
-                done = find_complete_run(uri, experiment, key)
-            except Exception as exc:  # noqa: BLE001 - an unreachable store must not stop the sweep
-                print(f"explorekit: cannot ask {uri} for complete runs ({type(exc).__name__}); running the job",
-                      file=sys.stderr)
-        if done or _complete_on_disk(job.output_dir, key):
-            print(f"[job {job.job_num}] skipped: a complete result exists ({done or job.output_dir})")
+        done = complete_result(tracking, key, job.output_dir)
+        if done:
+            print(f"[job {job.job_num}] skipped: a complete result exists ({done})")
             return {"status": "skipped", "config_key": key}
-    all_observers = list(observers)
-    if uri:
-        all_observers.append(MlflowObserver(uri, experiment, tags))
+    mlflow = MlflowObserver(tracking.uri, tracking.experiment, tracking.tags) if tracking.uri else None
     try:
-        result = run_episode(cfg, job.output_dir, observers=tuple(all_observers), extra={"config_key": key})
+        result = run_episode(cfg, job.output_dir, observers=(*observers, *([mlflow] if mlflow else [])),
+                             extra={"config_key": key})
     except Exception as exc:  # noqa: BLE001 - a crashed job (bad input included) is recorded, never lost, and the sweep goes on
         if not job.multirun:
             raise
-        result = _record_failure(raw, key, job, exc, uri, experiment, tags)
+        result = _record_failure(raw, key, job, exc, tracking, mlflow.run_id if mlflow else None)
     print(format_table(result))
     print(f"results in {job.output_dir}")
     if result.status == "failed":
@@ -175,15 +211,17 @@ def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dic
     return result.summary()
 
 
-def _record_failure(raw, key, job, exc, uri, experiment, tags):  # noqa: PLR0913
-    """Write a failed job's result, then log it when the store answers; returns the result."""
+def _record_failure(raw: dict[str, Any], key: str, job: JobContext, exc: Exception, tracking: Tracking,
+                    run_id: str | None) -> RunResult:
+    """Write a failed job's result, then log it when the store answers (into ``run_id`` if the episode had
+    opened its run); returns the result."""
     from explorekit.experiments.tracking import log_run_folder
 
     result = failed_result(raw, f"{type(exc).__name__}: {exc}", traceback.format_exc())
     write_result(result, job.output_dir, [], extra={"config_key": key})
-    if uri:
+    if tracking.uri:
         try:
-            log_run_folder(job.output_dir, uri, experiment, tags)
+            log_run_folder(job.output_dir, tracking.uri, tracking.experiment, tracking.tags, run_id=run_id)
         except Exception as tracking_exc:  # noqa: BLE001 - the failure is on disk; tracking can be synced later
             print(f"explorekit: could not log the failed job to MLflow ({tracking_exc}); run `explorekit sync`",
                   file=sys.stderr)

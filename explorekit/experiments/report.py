@@ -53,14 +53,15 @@ HEADERS = {"T_bar": "T̄"}
 
 
 def load_runs(uri: str, experiment: str, sweep_id: str | None = None) -> list[RunRow]:
-    """Every episode run of ``experiment`` (optionally one sweep), with its A_x, T̄ and coverage curve."""
+    """Every ended episode run of ``experiment`` (optionally one sweep), with its A_x, T̄ and coverage curve;
+    runs still RUNNING (a job at work, or one a crash left open) have no result yet."""
     client = tracking_client(uri)
     found = with_retries(lambda: client.get_experiment_by_name(experiment))
     if found is None:
         names = sorted(e.name for e in with_retries(lambda: client.search_experiments()))
         raise ReportError(f"no MLflow experiment named {experiment!r} at {uri}; experiments there: {', '.join(names) or '(none)'}")
     runs = [r for r in with_retries(lambda: client.search_runs([found.experiment_id], max_results=50000))
-            if r.data.tags.get("report") != "true"]
+            if r.data.tags.get("report") != "true" and r.info.status != "RUNNING"]
     if sweep_id is not None:
         runs = [r for r in runs if r.data.tags.get("sweep_id") == sweep_id]
         if not runs:

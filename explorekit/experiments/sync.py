@@ -29,14 +29,15 @@ def run_folders(roots: list[Path]) -> list[Path]:
 
 
 def is_logged(uri: str, experiment: str, run_dir: Path) -> bool:
-    """Whether the store holds a *complete* run of ``run_dir``; incomplete ones (an upload cut off by
-    the outage, still RUNNING) are deleted so that the re-upload leaves exactly one."""
+    """Whether the store holds a *complete* run of ``run_dir`` (finished, failed, or killed by the scheduler
+    and so marked by its sweep); incomplete ones (an upload cut off by the outage, or a run its job left
+    RUNNING) are deleted so that the re-upload leaves exactly one."""
     client = tracking_client(uri)
     exp = with_retries(lambda: client.get_experiment_by_name(experiment))
     if exp is None:
         return False
     runs = with_retries(lambda: client.search_runs([exp.experiment_id], filter_string=f"tags.run_dir = '{run_dir}'"))
-    if any(r.info.status in ("FINISHED", "FAILED") for r in runs):
+    if any(r.info.status in ("FINISHED", "FAILED", "KILLED") for r in runs):
         return True
     for run in runs:
         with_retries(lambda rid=run.info.run_id: client.delete_run(rid))

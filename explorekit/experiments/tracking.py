@@ -1,8 +1,10 @@
-"""MLflow tracking of finished runs, read back from their result files.
+"""MLflow tracking of runs: opened when the episode starts, completed from the run's result files.
 
-A run is logged *from its folder* (``result.json``, ``curve.csv`` and the artifacts), after the
-runner wrote them, so a tracking failure never loses a result: the folder can be logged later.
-The URI is resolved to an absolute path once; it never depends on a job's working directory.
+The MLflow run is created when the episode starts (status ``RUNNING``, params and tags set), so a
+running job shows in the UI. Its metrics and artifacts are logged *from its folder* (``result.json``,
+``curve.csv`` and the artifacts) after the runner wrote them, so a tracking failure never loses a
+result: the folder can be logged later. The URI is resolved to an absolute path once; it never
+depends on a job's working directory.
 """
 
 from __future__ import annotations
@@ -98,22 +100,36 @@ def flatten(tree: Any, prefix: str = "") -> dict[str, str]:
     return {prefix.rstrip("."): json.dumps(tree) if isinstance(tree, (list, tuple)) else str(tree)}
 
 
-def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[str, str] | None = None) -> str:
-    """Log one finished run folder to MLflow; returns the MLflow run id.
+def start_run(run_dir: Path | str, uri: str, experiment: str, run_info: dict[str, Any], tags: dict[str, str] | None = None) -> str:
+    """Create the MLflow run of the episode in ``run_dir`` (status ``RUNNING``) with its params and tags;
+    ``run_info`` holds ``map_id``, ``seed`` and ``config``. Returns the run id."""
+    from mlflow.entities import Param
+
+    client = tracking_client(uri)
+    experiment_id = ensure_experiment(uri, experiment)
+    all_tags = {"run_dir": str(Path(run_dir).resolve()), "map_id": str(run_info["map_id"]), "status": "running", **(tags or {})}
+    run = with_retries(lambda: client.create_run(experiment_id, tags=all_tags, run_name=f"{run_info['map_id']}-seed{run_info['seed']}"))
+    params = [Param(k, v[:6000]) for k, v in flatten(run_info["config"]).items()]
+    for i in range(0, len(params), 100):
+        with_retries(lambda chunk=params[i : i + 100]: client.log_batch(run.info.run_id, params=chunk))
+    return run.info.run_id
+
+
+def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[str, str] | None = None,
+                   run_id: str | None = None) -> str:
+    """Log one finished run folder to MLflow, into the open run ``run_id`` or a new one; returns the run id.
 
     The ``coverage`` metric carries the whole curve with step = simulated seconds (the last sample
     of each second); ``A_x``, ``T_bar``, ``path_length_m`` and per-component times are single values.
     """
-    from mlflow.entities import Metric, Param, RunTag
+    from mlflow.entities import Metric, RunTag
 
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / RESULT_FILE).read_text())
     curve = read_curve(run_dir / CURVE_FILE)
     client = tracking_client(uri)
-    experiment_id = ensure_experiment(uri, experiment)
-    all_tags = {"run_dir": str(run_dir.resolve()), "map_id": summary["map_id"], "status": summary["status"], **(tags or {})}
-    run = with_retries(lambda: client.create_run(experiment_id, tags=all_tags, run_name=f"{summary['map_id']}-seed{summary['seed']}"))
-    run_id = run.info.run_id
+    if run_id is None:
+        run_id = start_run(run_dir, uri, experiment, summary, tags)
     now = int(time.time() * 1000)
     per_second: dict[int, float] = {}
     for t, c in zip(curve.time_s, curve.coverage):
@@ -130,23 +146,49 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     scalars.update({f"saliency_{key}": value for key, value in summary.get("saliency_structure", {}).items()})
     scalars.update({f"time_{name}_s": value for name, value in summary["timings_s"].items()})
     metrics += [Metric(name, float(value), now, 0) for name, value in scalars.items()]
-    params = [Param(k, v[:6000]) for k, v in flatten(summary["config"]).items()]
     for i in range(0, len(metrics), 1000):
         with_retries(lambda chunk=metrics[i : i + 1000]: client.log_batch(run_id, metrics=chunk))
-    for i in range(0, len(params), 100):
-        with_retries(lambda chunk=params[i : i + 100]: client.log_batch(run_id, params=chunk))
-    with_retries(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", summary["status"])]))
+    with_retries(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", summary["status"]),
+                                                        RunTag("status", summary["status"])]))
+    _log_artifacts(client, run_id, run_dir)
+    with_retries(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED"))
+    return run_id
+
+
+def _log_artifacts(client: Any, run_id: str, run_dir: Path) -> None:
     for name in ARTIFACTS:
         if (run_dir / name).exists():
             with_retries(lambda path=run_dir / name: client.log_artifact(run_id, str(path)))
     for extra in sorted(run_dir.glob("overlays/*.png")):
         with_retries(lambda path=extra: client.log_artifact(run_id, str(path), artifact_path="overlays"))
-    with_retries(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED"))
+
+
+def mark_killed(run_dir: Path | str, uri: str, experiment: str, tags: dict[str, str], state: str, since_s: float) -> str:
+    """Set the MLflow run of ``run_dir`` that a sweep started at ``since_s`` to ``KILLED``, tagged with the
+    scheduler's ``state``; a run the job left ``RUNNING`` gets the folder's record first, and a job killed
+    before it opened its run gets one. Returns the run id."""
+    from mlflow.entities import RunTag
+
+    run_dir = Path(run_dir).resolve()
+    client = tracking_client(uri)
+    experiment_id = ensure_experiment(uri, experiment)
+    runs = with_retries(lambda: client.search_runs(
+        [experiment_id], filter_string=f"tags.run_dir = '{run_dir}' and attributes.start_time >= {int(since_s * 1000)}",
+        order_by=["attributes.start_time DESC"], max_results=1))
+    if runs and runs[0].info.status != "RUNNING":
+        run_id = runs[0].info.run_id
+        _log_artifacts(client, run_id, run_dir)
+    else:
+        run_id = log_run_folder(run_dir, uri, experiment, tags, run_id=runs[0].info.run_id if runs else None)
+    with_retries(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", "failed"), RunTag("status", "failed"),
+                                                        RunTag("scheduler_state", state)]))
+    with_retries(lambda: client.set_terminated(run_id, status="KILLED"))
     return run_id
 
 
 class MlflowObserver:
-    """A per-run pluggy plugin that logs the run folder to MLflow once the run's files are written."""
+    """A per-run pluggy plugin: opens the MLflow run when the episode starts, logs the run folder into it
+    once the run's files are written."""
 
     def __init__(self, uri: str, experiment: str, tags: dict[str, str] | None = None) -> None:
         self.uri = uri
@@ -155,14 +197,24 @@ class MlflowObserver:
         self.run_id: str | None = None
         self.error: str | None = None
 
+    def _warn(self, exc: Exception, output_dir: Path) -> None:
+        self.error = f"{type(exc).__name__}: {exc}"
+        print(f"explorekit: MLflow logging failed ({self.error}); the run is kept in {output_dir}, "
+              "upload it later with `explorekit sync`", file=sys.stderr)
+
+    @hookimpl
+    def explorekit_run_start(self, run_info: dict[str, Any], output_dir: Path) -> None:
+        try:
+            self.run_id = start_run(output_dir, self.uri, self.experiment, run_info, self.tags)
+        except Exception as exc:  # noqa: BLE001 - a tracking outage must not fail the run; the end logs it anew
+            self._warn(exc, output_dir)
+
     @hookimpl
     def explorekit_run_end(self, result: RunResult, output_dir: Path) -> None:
         try:
-            self.run_id = log_run_folder(output_dir, self.uri, self.experiment, self.tags)
+            self.run_id = log_run_folder(output_dir, self.uri, self.experiment, self.tags, run_id=self.run_id)
         except Exception as exc:  # noqa: BLE001 - the result is on disk; a tracking outage must not fail the run
-            self.error = f"{type(exc).__name__}: {exc}"
-            print(f"explorekit: MLflow logging failed ({self.error}); the run is kept in {output_dir}, "
-                  "upload it later with `explorekit sync`", file=sys.stderr)
+            self._warn(exc, output_dir)
 
 
 def find_complete_run(uri: str, experiment: str, config_key: str) -> str | None:

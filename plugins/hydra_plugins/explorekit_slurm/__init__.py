@@ -1,0 +1,1 @@
+"""explorekit's SLURM launcher for Hydra (``hydra/launcher=slurm``); see ``launcher``."""
