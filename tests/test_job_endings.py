@@ -90,5 +90,13 @@ def test_killed_states_name_the_scheduler_and_a_job_past_its_limit_is_lost(tmp_p
     lost = _ending(watch, "RUNNING", 1191.0, limits)
     assert lost.state == "LOST" and "past its time limit of 1 min and a margin of 0.5 min" in lost.reason
     assert watch.job.cancelled == [False]  # cancelled, so that it cannot write a record later
-    with pytest.raises(ValueError, match="poll_s=0 must be positive"):
-        WatchLimits(time_limit_s=60, margin_s=30, poll_s=0)
+
+
+@pytest.mark.parametrize(("options", "message"), [({"poll_s": 0}, "hydra.launcher.poll_s=0 must be a positive number"),
+                                                  ({"lost_margin_min": -1}, "hydra.launcher.lost_margin_min=-1 must be"),
+                                                  ({"timeout_min": "ten"}, "hydra.launcher.timeout_min='ten' must be")])
+def test_the_launcher_refuses_limits_that_are_not_positive(options, message):
+    from hydra_plugins.explorekit_slurm.launcher import SlurmSweepLauncher
+
+    with pytest.raises(ValueError, match=message):
+        SlurmSweepLauncher(**{"timeout_min": 10, **options})

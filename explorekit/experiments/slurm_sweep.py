@@ -35,11 +35,6 @@ class WatchLimits:
     margin_s: float
     poll_s: float
 
-    def __post_init__(self) -> None:
-        for name in ("time_limit_s", "margin_s", "poll_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}={getattr(self, name)} must be positive")
-
 
 @dataclass(frozen=True)
 class Ending:

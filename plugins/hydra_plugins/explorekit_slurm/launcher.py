@@ -37,6 +37,9 @@ class SlurmSweepLauncher(SlurmLauncher):
 
     def __init__(self, lost_margin_min: float = 5.0, poll_s: float = 5.0, **params: Any) -> None:
         super().__init__(**params)
+        for key, value in (("timeout_min", self.params.get("timeout_min")), ("lost_margin_min", lost_margin_min), ("poll_s", poll_s)):
+            if not isinstance(value, (int, float)) or not value > 0:
+                raise ValueError(f"hydra.launcher.{key}={value!r} must be a positive number")
         self.lost_margin_min, self.poll_s = float(lost_margin_min), float(poll_s)
 
     def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
