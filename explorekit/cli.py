@@ -82,6 +82,14 @@ class ProgressLines:
                 self.next += self.step
 
 
+def _progress(label: str, job_num: int, multirun: bool) -> ProgressBar | ProgressLines:
+    """A bar on a terminal; plain lines for sweep jobs (which share one terminal) and for output to a file or pipe,
+    where the updates of a bar would pile up into one line."""
+    if multirun:
+        return ProgressLines(f"[job {job_num}] {label}")
+    return ProgressBar(label) if sys.stderr.isatty() else ProgressLines(label, step=0.1)
+
+
 def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
@@ -102,7 +110,7 @@ def _hydra_task(cfg: DictConfig) -> dict[str, Any]:
     observers: tuple[object, ...] = ()
     label = f"{cfg.map.get('id') or 'map'} {cfg.get('label') or cfg.strategy.get('name')} seed {cfg.seed}"
     if cfg.runner.progress:
-        observers = (ProgressLines(f"[job {job.job_num}] {label}") if multirun else ProgressBar(label),)
+        observers = (_progress(label, job.job_num, multirun),)
     try:
         return run_job(cfg, job, observers)
     except INPUT_ERRORS as exc:
@@ -119,7 +127,14 @@ def run(argv: list[str]) -> None:
 
     from explorekit.config import conf_dir
     from explorekit.experiments.sweep_progress import last_sweep_counts
+    from explorekit.overrides import check_overrides
+    from explorekit.validation import ConfigError
 
+    try:
+        check_overrides(argv, default_registry())
+    except ConfigError as exc:
+        print(f"explorekit: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     app = hydra.main(config_path=str(conf_dir()), config_name="config", version_base="1.3")(_hydra_task)
     sys.argv = ["explorekit run", *argv]
     app()

@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from explorekit.engine.maps import DEFAULT_MIN_REACHABLE_M2
-from explorekit.plugins import Registry
+from explorekit.plugins import Registry, default_registry, plugin_config_dirs
 from explorekit.validation import ConfigError, check_choice, check_range
 
 # Keys of the map section that every map source shares; the engine reads them, not the source's Config.
@@ -29,6 +29,11 @@ def conf_dir() -> Path:
     """The ``conf/`` folder: packaged beside the code in a wheel, at the repository root in a checkout."""
     packaged = Path(__file__).parent / "conf"
     return packaged if packaged.is_dir() else Path(__file__).resolve().parent.parent / "conf"
+
+
+def plugin_search_paths() -> list[str]:
+    """Hydra search-path entries (``file://...``) of the config folders the registered plugins ship."""
+    return [f"file://{folder}" for folder in plugin_config_dirs(default_registry().manager)]
 
 
 @dataclass
@@ -109,7 +114,8 @@ def build_config(cls: type, section: dict[str, Any], key: str, drop: tuple[str, 
     except OmegaConfBaseException as exc:
         detail = str(exc).splitlines()[0]
         full_key = getattr(exc, "full_key", None)
-        raise ConfigError(f"{key}{'.' + str(full_key) if full_key else ''}: {detail}") from None
+        known = ", ".join(sorted([*drop, *(f.name for f in dataclasses.fields(cls))]))
+        raise ConfigError(f"{key}{'.' + str(full_key) if full_key else ''}: {detail}; known keys of {key}: {known}") from None
 
 
 @dataclass(frozen=True)

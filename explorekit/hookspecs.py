@@ -46,6 +46,15 @@ def explorekit_register_map_sources() -> list[type]:
 
 
 @hookspec
+def explorekit_config_dirs() -> list[str | Path]:
+    """Return folders of Hydra config groups (``strategy/<name>.yaml``...) to add to explorekit's search path.
+
+    Only needed for configs kept outside the plugin package: a ``conf/`` folder beside the package's
+    ``__init__.py`` is found without it.
+    """
+
+
+@hookspec
 def explorekit_run_start(run_info: dict[str, Any], output_dir: Path) -> None:
     """Called once before the first decision of an episode, with the map id, seed and resolved config."""
 

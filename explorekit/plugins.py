@@ -11,6 +11,7 @@ import functools
 import importlib
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import ModuleType
 
 import pluggy
@@ -103,6 +104,24 @@ def build_registry(manager: pluggy.PluginManager) -> Registry:
                 table[name] = ComponentInfo(kind, name, cls, plugin_label, dists.get(id(impl.plugin), "explorekit"))
         registry.components[kind] = table
     return registry
+
+
+def plugin_config_dirs(manager: pluggy.PluginManager) -> list[Path]:
+    """The Hydra config folders that ``manager``'s plugins ship: each package's ``conf/``, then those its
+    ``explorekit_config_dirs`` hook returns. A folder a hook names that does not exist is a ``PluginError``."""
+    dirs: list[Path] = []
+    for plugin in manager.get_plugins():
+        package_dir = Path(getattr(plugin, "__file__", None) or ".").parent
+        if getattr(plugin, "__path__", None) is not None and (package_dir / "conf").is_dir():
+            dirs.append((package_dir / "conf").resolve())
+    for impl in manager.hook.explorekit_config_dirs.get_hookimpls():
+        for folder in impl.function() or []:
+            path = Path(folder).resolve()
+            if not path.is_dir():
+                raise PluginError(f"plugin {_plugin_label(manager, impl.plugin)!r}: explorekit_config_dirs names {str(folder)!r}, "
+                                  "which is not a folder")
+            dirs.append(path)
+    return list(dict.fromkeys(dirs))
 
 
 def make_manager(extra_plugins: tuple[ModuleType | object, ...] = (), autoload: bool | None = None) -> pluggy.PluginManager:

@@ -86,9 +86,10 @@ class Components:
     sim: Simulator
     start: Pose2D
     reachable: np.ndarray
-    strategy: Strategy | UtilityStrategy
-    provider: SaliencyProvider
+    strategy: Strategy | UtilityStrategy | None
+    provider: SaliencyProvider | None
     criteria: tuple[ActiveCriterion, ...]
+    fault: PluginFailure | None = None
 
 
 @dataclass(frozen=True)
@@ -157,22 +158,44 @@ def _start_pose(spec: RunSpec, gt: GroundTruthMap, robot_radius_m: float) -> Pos
 def build_components(spec: RunSpec) -> Components:
     """Load the map, build the simulator and the plugins of ``spec`` and check the start.
 
-    Raises the input errors (``MapFormatError``, ``StartPoseError``, ``PluginError``) before any work.
+    Raises the input errors (``MapFormatError``, ``StartPoseError``, ``PluginError``, ``ConfigError``) before any
+    work. Any other exception from a strategy's, saliency provider's or criterion's constructor (a ``TypeError``
+    from a signature the core does not call) is kept as ``fault``, a ``PluginFailure`` naming the plugin, and
+    the episode ends ``failed`` at its start.
     """
     gt = spec.map_source.cls(spec.map_source.config).load()
     sim = spec.simulator.cls(spec.simulator.config, gt)
     radius = float(sim.robot_radius_m)
     start = _start_pose(spec, gt, radius)
     validate_start(gt, start, radius, spec.min_reachable_m2)
-    strategy = spec.strategy.cls(spec.strategy.config)
-    if not is_scorable(strategy):
-        raise PluginError(f"strategy {spec.strategy.name!r} has neither utility(ctx) nor information_gain(ctx) with alpha "
-                          "(explorekit.protocols.Strategy, UtilityStrategy)")
-    return Components(
-        gt=gt, sim=sim, start=start, reachable=reachable_area(gt, start, radius), strategy=strategy,
-        provider=spec.saliency.cls(spec.saliency.config, seed=spec.seed),
-        criteria=tuple(ActiveCriterion(sel.name, sel.cls(sel.config), getattr(sel.config, "mode", "stop")) for sel in spec.criteria),
-    )
+    parts = Components(gt=gt, sim=sim, start=start, reachable=reachable_area(gt, start, radius), strategy=None, provider=None,
+                       criteria=())
+    try:
+        with _plugin_construction("strategy", spec.strategy.name):
+            strategy = spec.strategy.cls(spec.strategy.config)
+        if not is_scorable(strategy):
+            raise PluginError(f"strategy {spec.strategy.name!r} has neither utility(ctx) nor information_gain(ctx) with alpha "
+                              "(explorekit.protocols.Strategy, UtilityStrategy)")
+        with _plugin_construction("saliency provider", spec.saliency.name):
+            provider = spec.saliency.cls(spec.saliency.config, seed=spec.seed)
+        criteria = []
+        for sel in spec.criteria:
+            with _plugin_construction("termination criterion", sel.name):
+                criteria.append(ActiveCriterion(sel.name, sel.cls(sel.config), getattr(sel.config, "mode", "stop")))
+    except PluginFailure as failure:
+        return replace(parts, fault=failure)
+    return replace(parts, strategy=strategy, provider=provider, criteria=tuple(criteria))
+
+
+@contextmanager
+def _plugin_construction(kind: str, name: str) -> Iterator[None]:
+    """Input errors pass; anything else a plugin's constructor raises becomes a ``PluginFailure`` naming it."""
+    try:
+        yield
+    except INPUT_ERRORS:
+        raise
+    except Exception as exc:
+        raise PluginFailure(f"{kind} {name!r} could not be constructed: {type(exc).__name__}: {exc}") from exc
 
 
 @contextmanager
@@ -402,6 +425,8 @@ class Episode:
         wall0 = time.perf_counter()
         self.start()
         try:
+            if self.parts.fault is not None:
+                raise self.parts.fault
             while self.status == "running":
                 self.step()
         except Exception as exc:  # noqa: BLE001 - any plugin fault must end the run with its result saved

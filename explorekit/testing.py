@@ -188,7 +188,12 @@ def _drive(episode: Episode, decisions: int, who: str, kind: str) -> Episode:
 
 def _components(spec: RunSpec, who: str) -> Components:
     """The parts of the episode of ``spec``, the checked component's own among them."""
-    return _build(lambda: build_components(spec), who, "building an episode with it")
+    parts = _build(lambda: build_components(spec), who, "building an episode with it")
+    if parts.fault is not None:
+        cause = parts.fault.__cause__
+        raise ConformanceError(who, "component.build", f"building an episode with it raised {type(cause).__name__}: {cause}") \
+            from parts.fault
+    return parts
 
 
 def _run(spec: RunSpec, components: Components, decisions: int, who: str, kind: str) -> Episode:

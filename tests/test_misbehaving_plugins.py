@@ -59,6 +59,30 @@ class OldStyle:
         return None
 
 
+class NoConfigArgument:
+    """A strategy whose constructor does not take the config the core passes."""
+
+    name: ClassVar[str] = "no_config_argument"
+    Config = Empty
+    alpha = 0.5
+
+    def __init__(self):
+        pass
+
+    def information_gain(self, ctx):
+        return np.ones(len(ctx.frontiers))
+
+
+class NoSeedArgument:
+    """A saliency provider whose constructor does not take the ``seed`` keyword."""
+
+    name: ClassVar[str] = "no_seed_argument"
+    Config = Empty
+
+    def __init__(self, config):
+        pass
+
+
 class BadProvider:
     name: ClassVar[str] = "bad_provider"
 
@@ -87,11 +111,12 @@ class Plugin:
     @hookimpl
     def explorekit_register_strategies(self):
         return [strategy("raises", raises), strategy("wrong_length", wrong_length), strategy("nan_gain", nan_gain),
-                strategy("wrong_type", wrong_type), strategy("bad_alpha", raises, alpha=-1.0), OldStyle]
+                strategy("wrong_type", wrong_type), strategy("bad_alpha", raises, alpha=-1.0), OldStyle,
+                NoConfigArgument]
 
     @hookimpl
     def explorekit_register_saliency_providers(self):
-        return [BadProvider]
+        return [BadProvider, NoSeedArgument]
 
 
 # The test strategies take no options: the built-in strategy section's keys are dropped.
@@ -115,6 +140,10 @@ def registry():
         (["saliency.name=bad_provider", "+saliency.kind=shape"], "saliency provider 'bad_provider' returned a heatmap of shape (3, 3)"),
         (["saliency.name=bad_provider", "+saliency.kind=range"], "saliency provider 'bad_provider' returned heat outside [0, 1]"),
         (["saliency.name=bad_provider", "+saliency.kind=type"], "saliency provider 'bad_provider' returned str"),
+        ([*TEST_STRATEGY, "strategy.name=no_config_argument"],
+         "strategy 'no_config_argument' could not be constructed: TypeError: NoConfigArgument.__init__() takes 1 positional"),
+        (["saliency.name=no_seed_argument"],
+         "saliency provider 'no_seed_argument' could not be constructed: TypeError: NoSeedArgument.__init__() got an unexpected"),
     ],
 )
 def test_misbehaving_plugin_fails_the_episode_with_its_name(tmp_path, registry, overrides, message):
