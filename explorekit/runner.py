@@ -52,7 +52,7 @@ from explorekit.protocols import (
     UtilityStrategy,
 )
 from explorekit.results import DecisionRecord, RunResult, write_result
-from explorekit.utility import choose, frontier_saliency, is_scorable
+from explorekit.utility import FrontierScores, frontier_saliency, is_scorable, score_frontiers
 from explorekit.validation import ConfigError, ContractViolation
 
 
@@ -332,10 +332,17 @@ class Episode:
         return DecisionContext(obs.known, self.parts.gt.grid, obs.pose, view.robot_cell, view.frontiers, view.distances,
                                view.saliency, self.parts.sim.lidar, obs.time_s, view.decision, self.rng)
 
-    def decide(self, view: View) -> Goal | None:
-        """The frontier of highest u(f): the strategy's IG and α (or its own utility), plus β·S(f)."""
+    def frontier_scores(self, view: View) -> FrontierScores:
+        """u(f) of every frontier of ``view`` (at least one): the strategy's IG and α (or its own utility), plus β·S(f)."""
         with self._timed("strategy"), _plugin_call("strategy", self.spec.strategy.name):
-            return choose(self.parts.strategy, self.context(view), self.spec.beta)
+            return score_frontiers(self.parts.strategy, self.context(view), self.spec.beta)
+
+    def decide(self, view: View) -> Goal | None:
+        """The frontier of highest u(f); ``None`` when there is none."""
+        if not view.frontiers:
+            return None
+        scores = self.frontier_scores(view)
+        return scores.goal(view.frontiers, scores.best)
 
     def travel(self, view: View, goal: Goal) -> StepResult:
         """Send the robot along the shortest path to ``goal``; blacklist a goal that keeps failing or
@@ -389,6 +396,10 @@ class Episode:
         elif self.decision >= runner.max_decisions:
             self.status, self.reason = "truncated", f"reached the decision limit runner.max_decisions={runner.max_decisions}"
 
+    def end_exhausted(self) -> None:
+        """End the run: no reachable frontier is left."""
+        self.status, self.reason = "frontiers_exhausted", "no frontier is left to choose"
+
     def step(self) -> None:
         """One decision: observe, score, decide, travel, record."""
         view = self.observe()
@@ -398,7 +409,7 @@ class Episode:
         goal = self.decide(view)
         structure = self.note_saliency(view)
         if goal is None:
-            self.status, self.reason = "frontiers_exhausted", "no frontier is left to choose"
+            self.end_exhausted()
             return
         step = self.travel(view, goal)
         self.record(view, goal, step, scores, structure)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -107,6 +108,39 @@ def best_index(u: np.ndarray, dist: np.ndarray) -> int:
     return int(np.lexsort((np.arange(len(u)), dist, -u))[0])
 
 
+@dataclass(frozen=True)
+class FrontierScores:
+    """Every frontier's utility under a strategy and β: the sum ``u``, its weighted terms, the raw values
+    and the path distances in metres (the tie-break), in the order of the frontiers."""
+
+    u: np.ndarray
+    weighted: dict[str, np.ndarray]
+    raw: dict[str, np.ndarray]
+    dist_m: np.ndarray
+
+    @property
+    def best(self) -> int:
+        """The index the core chooses: the highest u(f), ties to the nearer frontier, then the lower index."""
+        return best_index(self.u, self.dist_m)
+
+    def goal(self, frontiers: Sequence[Frontier], index: int) -> Goal:
+        """The goal of frontier ``index``, with every term of its utility kept for the decision log."""
+        frontier = frontiers[index]
+        terms = {key: float(values[index]) for key, values in (self.weighted | self.raw).items()}
+        return Goal(frontier_id=frontier.id, cell=frontier.centroid_cell, utility=float(self.u[index]), terms=terms)
+
+
+def score_frontiers(strategy: Strategy | UtilityStrategy, ctx: DecisionContext, beta: float) -> FrontierScores:
+    """u(f) of every frontier of ``ctx`` under ``strategy`` and ``beta``, with its terms.
+
+    Raises ``ContractViolation`` when the strategy's α, IG or utility cannot be used.
+    """
+    dist = frontier_distances(ctx.frontiers, ctx.distances_m)
+    s = frontier_saliency(ctx.frontiers, ctx.saliency)
+    weighted, raw = utility_terms(strategy, ctx, beta, dist, s)
+    return FrontierScores(weighted.pop("u"), weighted, raw, dist)
+
+
 def choose(strategy: Strategy | UtilityStrategy, ctx: DecisionContext, beta: float) -> Goal | None:
     """The frontier of highest u(f) under ``strategy`` and ``beta``, with every term of its utility kept
     for the decision log; ``None`` when there is no frontier.
@@ -115,11 +149,5 @@ def choose(strategy: Strategy | UtilityStrategy, ctx: DecisionContext, beta: flo
     """
     if not ctx.frontiers:
         return None
-    dist = frontier_distances(ctx.frontiers, ctx.distances_m)
-    s = frontier_saliency(ctx.frontiers, ctx.saliency)
-    weighted, raw = utility_terms(strategy, ctx, beta, dist, s)
-    u = weighted.pop("u")
-    best = best_index(u, dist)
-    frontier = ctx.frontiers[best]
-    terms = {key: float(values[best]) for key, values in (weighted | raw).items()}
-    return Goal(frontier_id=frontier.id, cell=frontier.centroid_cell, utility=float(u[best]), terms=terms)
+    scores = score_frontiers(strategy, ctx, beta)
+    return scores.goal(ctx.frontiers, scores.best)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -19,6 +20,7 @@ from explorekit.testing import RULES, ConformanceError
 from explorekit_grid2d.simulator import Grid2DSimulator
 from explorekit_maps.sources import BundledMap, MapServerFolder, bundled_maps
 from explorekit_strategies.information_gain import InformationGain, NearestConfig, NearestFrontier
+from policies import save_nearest
 
 CHECKS = {
     "strategy": testing.check_strategy,
@@ -32,10 +34,12 @@ SHORT = {"gradcam", "gradcam_pp", "random", "cnn"}
 BUILTINS = [info for info in default_registry().all() if info.plugin in BUILTIN_PLUGINS]
 
 
-def config_for(name: str, cls: type):
-    """The config a built-in is checked with: its defaults, and a folder for map_server."""
+def config_for(name: str, cls: type, tmp_path: Path):
+    """The config a built-in is checked with: its defaults, a folder for map_server, a saved policy for policy."""
     if name == "map_server":
         return MapServerFolder.Config(path=str(bundled_maps()["kth_50052754"]))
+    if name == "policy":
+        return cls.Config(path=str(save_nearest(tmp_path / "nearest.pt")))
     return None
 
 
@@ -45,9 +49,9 @@ def test_every_builtin_kind_has_a_check_and_every_rule_is_described():
 
 
 @pytest.mark.parametrize("info", BUILTINS, ids=[f"{i.kind}-{i.name}" for i in BUILTINS])
-def test_builtin_component_keeps_its_contract(info):
+def test_builtin_component_keeps_its_contract(info, tmp_path):
     options = {"decisions": 3} if info.name in SHORT else {}
-    CHECKS[info.kind](info.cls, config_for(info.name, info.cls), **options)
+    CHECKS[info.kind](info.cls, config_for(info.name, info.cls, tmp_path), **options)
 
 
 def caught(check, cls, config=None, **options) -> ConformanceError:

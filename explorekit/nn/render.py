@@ -102,10 +102,10 @@ def square_frame(box: tuple[int, int, int, int], margin: int, size: int) -> Imag
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    rows, cols = np.nonzero(mask)
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     if rows.size == 0:
         return None
-    return int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
 
 
 def _fraction_margin(box: tuple[int, int, int, int], margin_fraction: float) -> int:
@@ -126,7 +126,12 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     image is larger than the crop all are the same as ``nearest``.
     """
     _check_interpolation(interpolation)
-    return _draw(grid_to_grey(known.data), transform, interpolation)
+    if interpolation != "nearest" and transform.scale < 1.0:
+        # Only the cells inside the frame are drawn: turned to grey after the crop, not before.
+        square = grid_to_grey(_square(known.data, transform, UNKNOWN))
+        out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
+        return snap_levels(out) if interpolation == "levels" else out
+    return sample_in_frame(grid_to_grey(known.data), transform, UNKNOWN_GREY)
 
 
 def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str) -> np.ndarray:
@@ -171,15 +176,20 @@ def shrink(image: np.ndarray, size: tuple[int, int], keep_walls: bool) -> np.nda
     return out
 
 
-def _render_area(grey: np.ndarray, transform: ImageTransform, keep_walls: bool) -> np.ndarray:
+def _square(values: np.ndarray, transform: ImageTransform, fill: int) -> np.ndarray:
+    """The square of source cells (or pixels) that ``transform`` frames, ``fill`` beyond the source."""
     side = int(round(transform.size[0] / transform.scale))
     r0, c0 = int(round(transform.row_offset)), int(round(transform.col_offset))
-    square = np.full((side, side), UNKNOWN_GREY, dtype=np.uint8)
+    square = np.full((side, side), fill, dtype=values.dtype)
     src_r0, src_c0 = max(r0, 0), max(c0, 0)
-    src_r1, src_c1 = min(r0 + side, grey.shape[0]), min(c0 + side, grey.shape[1])
+    src_r1, src_c1 = min(r0 + side, values.shape[0]), min(c0 + side, values.shape[1])
     if src_r1 > src_r0 and src_c1 > src_c0:
-        square[src_r0 - r0 : src_r1 - r0, src_c0 - c0 : src_c1 - c0] = grey[src_r0:src_r1, src_c0:src_c1]
-    return shrink(square, transform.size, keep_walls)
+        square[src_r0 - r0 : src_r1 - r0, src_c0 - c0 : src_c1 - c0] = values[src_r0:src_r1, src_c0:src_c1]
+    return square
+
+
+def _render_area(grey: np.ndarray, transform: ImageTransform, keep_walls: bool) -> np.ndarray:
+    return shrink(_square(grey, transform, UNKNOWN_GREY), transform.size, keep_walls)
 
 
 def render_grid(
