@@ -6,6 +6,7 @@ explorekit's own ``conf/`` in the same process.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -23,3 +24,21 @@ def load_config(name: str, overrides: list[str]) -> dict[str, Any]:
     container = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(container, dict)
     return container
+
+
+def parse_args(module: str, default: str, args: list[str]) -> tuple[str, list[str]] | None:
+    """The config name (``--config-name=NAME``, else ``default``) and the overrides of ``python -m <module>``;
+    ``None`` after printing the help (``--help``/``-h``): the usage, then the config file with its keys and comments."""
+    name = default
+    if args and args[0].startswith("--config-name="):
+        name, args = args[0].split("=", 1)[1], args[1:]
+    if not any(a in ("-h", "--help") for a in args):
+        return name, list(args)
+    configs = ", ".join(sorted(p.stem for p in CONF_DIR.glob("*.yaml")))
+    if not (CONF_DIR / f"{name}.yaml").is_file():
+        print(f"python -m {module}: no config {name!r} in training/conf (configs: {configs})", file=sys.stderr)
+        return None
+    print(f"usage: python -m {module} [--config-name=NAME] [key=value ...]\n\n"
+          f"Hydra overrides of training/conf/{name}.yaml (configs: {configs}). Its keys, defaults and meaning:\n")
+    print((CONF_DIR / f"{name}.yaml").read_text(), file=sys.stdout)
+    return None

@@ -33,7 +33,7 @@ from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.render import published_format, render_grid
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.buildings import SPLITS, Building, buildings_of, check_splits, outside_fraction, random_start
-from training.conf_io import load_config
+from training.conf_io import load_config, parse_args
 from training.labels import LabelRule, label_snapshot, rule_from_mapping
 
 FOLDERS = {CLASS_NAMES[0]: "NOT_EXPLORED", CLASS_NAMES[1]: "EXPLORED"}
@@ -312,11 +312,10 @@ def generate(cfg: dict[str, Any]) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m training.generate [key=value ...]``: Hydra overrides of ``training/conf/generate.yaml``."""
-    args = sys.argv[1:] if argv is None else argv
-    config_name = "generate"
-    if args and args[0].startswith("--config-name="):
-        config_name, args = args[0].split("=", 1)[1], args[1:]
-    manifest = generate(load_config(config_name, args))
+    parsed = parse_args("training.generate", "generate", sys.argv[1:] if argv is None else argv)
+    if parsed is None:
+        return 0
+    manifest = generate(load_config(*parsed))
     counts: dict[tuple[str, str], int] = {}
     with manifest.open() as handle:
         for row in csv.DictReader(handle):

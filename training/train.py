@@ -37,7 +37,7 @@ from explorekit.nn.model import (
     save_checkpoint,
 )
 from explorekit.validation import ConfigError, check_choice, check_range
-from training.conf_io import load_config
+from training.conf_io import load_config, parse_args
 from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
 from training.distill import class_activation, distillation_loss
 from training.labels import rule_from_mapping
@@ -280,6 +280,25 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
                     tracker), state
 
 
+SHIPPED_MODELS = (Path(__file__).resolve().parent.parent / "explorekit" / "data").resolve()
+
+
+def check_overwrite(cfg: dict[str, Any]) -> None:
+    """Refuse, before any work, a ``checkpoint_out`` that exists unless ``overwrite=true``, or unless it lies in the
+    run's own ``output_dir`` (where a resumed run rewrites it); the shipped models (``explorekit/data``) always
+    need ``overwrite=true``."""
+    target = Path(cfg["checkpoint_out"]).expanduser().resolve()
+    if not target.exists() or cfg.get("overwrite", False):
+        return
+    own = target.is_relative_to(Path(cfg["output_dir"]).expanduser().resolve())
+    if target.is_relative_to(SHIPPED_MODELS):
+        raise ConfigError(f"checkpoint_out={cfg['checkpoint_out']} is a model shipped with explorekit; write the new one "
+                          "elsewhere (the default is <output_dir>/termination_b1.pt), or add overwrite=true to replace it")
+    if not own:
+        raise ConfigError(f"checkpoint_out={cfg['checkpoint_out']} exists and lies outside output_dir={cfg['output_dir']}; "
+                          "choose another file, or add overwrite=true to replace it")
+
+
 def train(cfg: dict[str, Any]) -> Path | None:
     """Train (or resume) and write the checkpoint ``cfg['checkpoint_out']``; returns its path.
 
@@ -290,6 +309,7 @@ def train(cfg: dict[str, Any]) -> Path | None:
     device = _set_up_torch(cfg)
     dataset = Path(cfg["dataset_dir"]).expanduser().resolve()
     out_dir = Path(cfg["output_dir"]).expanduser().resolve()
+    check_overwrite(cfg)
     out_dir.mkdir(parents=True, exist_ok=True)
     session, state = _session(cfg, device, dataset, out_dir)
     progress = _Progress.resumed(state)
@@ -376,7 +396,8 @@ def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> No
               "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss, "val_accuracy": val_acc}
     progress.history.append(record)
     session.tracker.log_epoch(record)
-    print(json.dumps(record), flush=True)
+    # The operating point is chosen once training ends; until then accuracy is at P(explored) >= 0.5.
+    print(json.dumps({**record, "val_accuracy_threshold": 0.5}), flush=True)
     if val_loss < progress.best_loss:
         progress.best_loss, progress.bad_epochs = val_loss, 0
         torch.save(session.model.state_dict(), session.out_dir / BEST_FILE)
@@ -525,11 +546,14 @@ class _Tracker:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m training.train [--config-name=NAME] [key=value ...]`` (``training/conf/train.yaml``)."""
-    args = sys.argv[1:] if argv is None else argv
-    config_name = "train"
-    if args and args[0].startswith("--config-name="):
-        config_name, args = args[0].split("=", 1)[1], args[1:]
-    train(load_config(config_name, args))
+    parsed = parse_args("training.train", "train", sys.argv[1:] if argv is None else argv)
+    if parsed is None:
+        return 0
+    try:
+        train(load_config(*parsed))
+    except ConfigError as exc:
+        print(f"training.train: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -1,8 +1,9 @@
 # Fine-tuning: python -m training.train [key=value ...]
 # The shipped checkpoint: see training/MODEL_CARD.md for the exact command.
 dataset_dir: datasets/termination
-output_dir: training_runs/b1
-checkpoint_out: explorekit/data/termination_b1.pt
+output_dir: training_runs/b1         # the run's folder: resume state, best weights, figures
+checkpoint_out: ${output_dir}/termination_b1.pt
+overwrite: false           # an existing checkpoint_out outside output_dir (or a shipped model, explorekit/data) is replaced only with true
 input_size: 256            # 500 as in the paper; smaller for CPU
 encoding: frontier         # grey (the grey value in all 3 channels) | frontier (grey, frontier mask, occupied mask; explorekit.nn.input_encoding)
 downscale: levels          # map image → input: levels (walls kept black, snapped to the three grey levels) | walls (area, walls kept black) | area (plain averaging)
