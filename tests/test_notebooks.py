@@ -18,5 +18,6 @@ def test_notebook_executes(path, tmp_path):
     assert not errors
 
 
-def test_there_are_four_notebooks():
-    assert [p.stem for p in NOTEBOOKS] == ["01_quickstart", "02_compare_runs", "03_write_a_strategy", "04_retrain_termination"]
+def test_there_are_five_notebooks():
+    assert [p.stem for p in NOTEBOOKS] == ["01_quickstart", "02_compare_runs", "03_write_a_strategy", "04_retrain_termination",
+                                          "05_learned_strategy"]
