@@ -24,9 +24,10 @@ commands:
   run [hydra overrides]   run one episode, or a sweep with -m (e.g. explorekit run -m strategy=nf,ig seed=0,1)
   plugins                 list every registered strategy, saliency provider, termination criterion,
                           simulator and map source, with the package that provides it
-  report [--experiment E] [--sweep S] [--out DIR]
+  report [--experiment E] [--sweep S] [--out DIR] [--compare A B]
                           Table I (Markdown, LaTeX, HTML), the progression plot and the +S(beta)
-                          statistics from MLflow, logged back as a "report" run
+                          statistics from MLflow (--sweep alone finds its experiment; --compare: any two
+                          configurations), logged as a "report" run in the experiment E-reports
   sync [PATHS] [--uri U]  upload run folders missing from the tracking store (after an outage)
   evaluate-termination DIR [--checkpoint C] [--out O]
                           accuracy, precision, recall and F1 of the termination classifier on a folder

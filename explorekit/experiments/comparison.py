@@ -110,11 +110,15 @@ def _mark_best(cells: dict[str, dict[str, Cell]], labels: list[str]) -> None:
             continue
         overall = min(means.values())
         by_family: dict[str, float] = {}
+        members: dict[str, int] = {}
         for lab, value in means.items():
             by_family[family(lab)] = min(value, by_family.get(family(lab), math.inf))
+            members[family(lab)] = members.get(family(lab), 0) + 1
         for lab, value in means.items():
             old = cells[lab][column]
-            cells[lab][column] = Cell(old.mean, old.std, old.n, value == by_family[family(lab)], value == overall)
+            # Best in its family only means something where the family has more than one configuration.
+            in_family = members[family(lab)] > 1 and value == by_family[family(lab)]
+            cells[lab][column] = Cell(old.mean, old.std, old.n, in_family, value == overall)
 
 
 def build_table(rows: list[RunRow]) -> Table:
@@ -196,25 +200,45 @@ def bootstrap_mean_ci(a: np.ndarray, rng: np.random.Generator, resamples: int = 
 
 def compare_to_base(table: Table, seed: int = 0) -> list[Comparison]:
     """Every +S(β) against its base (NF, IG or IG*) on the same map, for every A_x column."""
-    from scipy.stats import mannwhitneyu
-
     rng = np.random.default_rng(seed)
     out: list[Comparison] = []
     for env in table.envs:
-        env_rows = [r for r in table.runs if r.map_id == env]
         for lab in table.labels[env]:
             base = family(lab)
-            if lab == base or base not in table.labels[env]:
-                continue
-            for column in A_COLUMNS:
-                a = np.array([r.values[column] for r in env_rows if r.label == lab and r.values.get(column) is not None])
-                b = np.array([r.values[column] for r in env_rows if r.label == base and r.values.get(column) is not None])
-                if len(a) < 2 or len(b) < 2:
-                    continue
-                low, high = bootstrap_ci(a, b, rng)
-                p = float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
-                out.append(Comparison(env, lab, base, column, float(a.mean() - b.mean()), low, high, p, len(a), len(b),
-                                      float(b.mean())))
+            if lab != base and base in table.labels[env]:
+                out += _compare(table, env, lab, base, rng)
+    return out
+
+
+def compare_pair(table: Table, label: str, other: str, seed: int = 0) -> list[Comparison]:
+    """``label`` against ``other`` (any two configurations, e.g. NF and IG) on every map that ran both, for
+    every A_x column; a label that no run has is a ``ReportError`` listing those that exist."""
+    known = sorted({lab for env in table.envs for lab in table.labels[env]}, key=_label_order)
+    for name in (label, other):
+        if name not in known:
+            raise ReportError(f"--compare: no runs labelled {name!r}; configurations: {', '.join(known)}")
+    rng = np.random.default_rng(seed)
+    envs = [env for env in table.envs if label in table.labels[env] and other in table.labels[env]]
+    if not envs:
+        raise ReportError(f"--compare: {label} and {other} never ran on the same map")
+    return [c for env in envs for c in _compare(table, env, label, other, rng)]
+
+
+def _compare(table: Table, env: str, label: str, base: str, rng: np.random.Generator) -> list[Comparison]:
+    """``label`` against ``base`` on ``env``: difference of means, its 95 % bootstrap interval and the two-sided
+    Mann–Whitney U p-value, per A_x column that both reached in at least two runs."""
+    from scipy.stats import mannwhitneyu
+
+    env_rows = [r for r in table.runs if r.map_id == env]
+    out = []
+    for column in A_COLUMNS:
+        a = np.array([r.values[column] for r in env_rows if r.label == label and r.values.get(column) is not None])
+        b = np.array([r.values[column] for r in env_rows if r.label == base and r.values.get(column) is not None])
+        if len(a) < 2 or len(b) < 2:
+            continue
+        low, high = bootstrap_ci(a, b, rng)
+        p = float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
+        out.append(Comparison(env, label, base, column, float(a.mean() - b.mean()), low, high, p, len(a), len(b), float(b.mean())))
     return out
 
 

@@ -76,7 +76,7 @@ def job_tracking(raw: dict[str, Any], key: str, job: JobContext) -> Tracking:
 
     tracking = raw.get("tracking") or {}
     uri = resolve_tracking_uri(tracking.get("uri"), job.launch_dir) if tracking.get("backend", "none") == "mlflow" else None
-    tags = {"git_commit": git_commit(str(job.launch_dir)), "job_num": str(job.job_num), "sweep_id": job.sweep_id,
+    tags = {"git_commit": git_commit(), "job_num": str(job.job_num), "sweep_id": job.sweep_id,
             "overrides": " ".join(job.overrides), "config_key": key, "label": str(raw.get("label") or "")}
     return Tracking(uri, tracking.get("experiment", "explorekit"), tags)
 

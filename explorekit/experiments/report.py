@@ -1,7 +1,7 @@
 """``explorekit report``: Table I with the paper's values beside ours, the progression plot, the +S(β)
 statistics and the paper's findings judged on our runs, what stopping at T̄ would save, the β sweep and
 the S(f) distribution, from an MLflow experiment or sweep; written as Markdown, LaTeX (booktabs), HTML
-and PNG and logged back to MLflow as the artifacts of a parent "report" run.
+and PNG and logged to MLflow as the artifacts of a "report" run in the experiment `<experiment>-reports`.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from explorekit.experiments.comparison import (
     TerminationTiming,
     beta_sweeps,
     build_table,
+    compare_pair,
     compare_to_base,
     family,
     judge_findings,
@@ -45,7 +46,7 @@ from explorekit.experiments.comparison import (
     termination_savings,
     termination_timing,
 )
-from explorekit.experiments.tracking import resolve_tracking_uri, tracking_client, with_retries
+from explorekit.experiments.tracking import ensure_experiment, resolve_tracking_uri, tracking_client, with_retries
 from explorekit.nn.saliency_stats import DEFAULT_BEFORE_COVERAGE, SUMMARY_KEYS
 from explorekit.results import RESULT_FILE
 
@@ -128,7 +129,8 @@ def _paper_note() -> str:
 
 
 def to_markdown(table: Table, paper: PaperTable | None = None) -> str:
-    """Bold: best per strategy family; bold italic: best overall in the environment (lower is better).
+    """Bold: best per strategy family (where the family has more than one configuration); bold italic: best
+    overall in the environment (lower is better).
     Under each configuration the paper was run with, the paper's row; then the changes against each base."""
     paper = load_paper_table() if paper is None else paper
     lines = ["| Env. | Strategy | " + " | ".join(HEADERS.get(c, c) for c in COLUMNS) + " | runs |",
@@ -150,7 +152,8 @@ def to_markdown(table: Table, paper: PaperTable | None = None) -> str:
             if theirs is not None:
                 lines.append(f"| | *paper {PAPER_ENVIRONMENTS[env]}* | "
                              + " | ".join(_paper_text(c, col) for c, col in zip(theirs, COLUMNS)) + " | |")
-    lines += ["", "Times in simulated seconds, mean ± std over seeds. **Bold**: best per strategy family; "
+    lines += ["", "Times in simulated seconds, mean ± std over seeds. **Bold**: best of its strategy family, where the family "
+              "has more than one configuration; "
               "***bold italic***: best overall in the environment. —: no run reached it (A_x) or no trigger (T̄).",
               "", _paper_note()]
     if table.failed:
@@ -537,32 +540,83 @@ def write_report(rows: list[RunRow], out_dir: Path) -> tuple[dict[str, Path], li
     return files, notes
 
 
+def report_experiment(experiment: str) -> str:
+    """The MLflow experiment that holds the report runs of ``experiment``: its own, so that the episode view
+    lists episodes only."""
+    return f"{experiment}-reports"
+
+
 def log_report(uri: str, experiment: str, files: dict[str, Path], sweep_id: str | None) -> str:
-    """A parent "report" run holding the report files as artifacts."""
+    """A "report" run holding the report files as artifacts, in the experiment ``report_experiment(experiment)``."""
     client = tracking_client(uri)
-    exp = with_retries(lambda: client.get_experiment_by_name(experiment))
-    run = with_retries(lambda: client.create_run(exp.experiment_id, run_name="report",
-                                           tags={"report": "true", "sweep_id": sweep_id or "", "mlflow.runName": "report"}))
+    experiment_id = ensure_experiment(uri, report_experiment(experiment))
+    name = f"report {Path(sweep_id).name if sweep_id else experiment}"
+    run = with_retries(lambda: client.create_run(experiment_id, run_name=name,
+                                                 tags={"report": "true", "sweep_id": sweep_id or "", "episodes_experiment": experiment}))
     for path in files.values():
         with_retries(lambda p=path: client.log_artifact(run.info.run_id, str(p), artifact_path="report"))
     with_retries(lambda: client.set_terminated(run.info.run_id))
     return run.info.run_id
 
 
+def find_sweep_experiment(uri: str, sweep_id: str) -> str:
+    """The experiment whose runs carry the sweep tag ``sweep_id``; none or several is a ``ReportError``."""
+    client = tracking_client(uri)
+    experiments = with_retries(lambda: client.search_experiments())
+    holding = [e.name for e in experiments if with_retries(lambda e=e: client.search_runs(
+        [e.experiment_id], filter_string=f"tags.sweep_id = '{sweep_id}'", max_results=1))]
+    holding = [name for name in holding if not name.endswith("-reports")]
+    if len(holding) == 1:
+        return holding[0]
+    if holding:
+        raise ReportError(f"sweep {sweep_id!r} has runs in several experiments ({', '.join(sorted(holding))}); pick one with --experiment")
+    names = ", ".join(sorted(e.name for e in experiments)) or "(none)"
+    raise ReportError(f"no experiment at {uri} has runs of sweep {sweep_id!r} (the sweep folder as the run command "
+                      f"printed it, e.g. multirun/<date>/<time>); experiments there: {names}")
+
+
+def pair_markdown(comparisons: list[Comparison], label: str, other: str) -> str:
+    """``label`` against ``other`` on every map and A_x: difference of means, 95 % bootstrap interval, Mann–Whitney p."""
+    lines = [f"# {label} against {other}", "",
+             "| Env. | A_x | Δ mean (s) | Δ (% of " + other + ") | 95 % bootstrap CI | Mann–Whitney p | n |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {c.env} | {c.column} | {c.diff:+.1f} | {_pct(c.relative)} | [{c.ci_low:+.1f}, {c.ci_high:+.1f}] | "
+              f"{c.p_value:.3f} | {c.n} vs {c.n_base} |" for c in comparisons]
+    lines += ["", f"Δ < 0: {label} reaches that coverage sooner than {other}. A_x columns reached in fewer than two runs "
+              "of either configuration are left out."]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str]) -> None:
     parser = argparse.ArgumentParser(prog="explorekit report", description=__doc__)
-    parser.add_argument("--experiment", default="explorekit", help="MLflow experiment name (default: explorekit)")
+    parser.add_argument("--experiment", default=None,
+                        help="MLflow experiment name (default: the one holding --sweep's runs, else explorekit)")
     parser.add_argument("--sweep", default=None, help="only the runs of this sweep (its folder, the sweep_id tag)")
     parser.add_argument("--uri", default=None, help="tracking URI (default: sqlite:///<cwd>/mlflow.db)")
     parser.add_argument("--out", default="report", help="output folder (default: ./report)")
+    parser.add_argument("--compare", nargs=2, metavar=("A", "B"), default=None,
+                        help="also compare configuration A with B (labels as in Table I, e.g. NF IG)")
     args = parser.parse_args(argv)
     uri = resolve_tracking_uri(args.uri, Path.cwd())
     if uri.startswith("sqlite:///") and not Path(uri[len("sqlite:///"):]).exists():
         raise ReportError(f"no tracking store at {uri}: run an experiment first, or pass --uri")
-    rows = load_runs(uri, args.experiment, args.sweep)
+    experiment = args.experiment or (find_sweep_experiment(uri, args.sweep) if args.sweep else "explorekit")
+    rows = load_runs(uri, experiment, args.sweep)
     files, notes = write_report(rows, Path(args.out))
-    run_id = log_report(uri, args.experiment, files, args.sweep)
+    if args.compare:
+        label, other = args.compare
+        files["compare"] = Path(args.out) / f"compare_{_slug(label)}_vs_{_slug(other)}.md"
+        files["compare"].write_text(pair_markdown(compare_pair(build_table(rows), label, other), label, other))
+    run_id = log_report(uri, experiment, files, args.sweep)
     print(files["markdown"].read_text())
+    if args.compare:
+        print(files["compare"].read_text())
     for note in notes:
         print(note)
-    print(f"report written to {Path(args.out).resolve()} and logged as MLflow run {run_id}")
+    print(f"report written to {Path(args.out).resolve()} and logged as MLflow run {run_id} "
+          f"(experiment {report_experiment(experiment)!r})")
+
+
+def _slug(label: str) -> str:
+    """A file-name form of a configuration label: IG*+S(-2) → IGstar_S-2."""
+    return label.replace("*", "star").replace("+S(", "_S").replace(")", "")

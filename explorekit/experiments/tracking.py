@@ -80,14 +80,42 @@ def ensure_experiment(uri: str, name: str) -> str:
     return with_retries(get_or_create)
 
 
+SOURCE_TREE = Path(__file__).resolve().parents[2]
+
+
 @functools.cache
-def git_commit(folder: str) -> str:
-    """The commit checked out in ``folder``, or "unknown" outside a git checkout."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=folder, capture_output=True, text=True, timeout=5, check=False)
-    except OSError:
+def git_commit() -> str:
+    """The commit of the explorekit checkout that runs (not of the folder a sweep is launched from), with
+    ``-dirty`` when its ``explorekit/`` or ``plugins/`` sources differ from it; "unknown" for an installed copy."""
+
+    def git(*args: str) -> str:
+        try:
+            done = subprocess.run(["git", *args], cwd=SOURCE_TREE, capture_output=True, text=True, timeout=5, check=False)
+        except OSError:
+            return ""
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    commit = git("rev-parse", "HEAD")
+    if not commit:
         return "unknown"
-    return out.stdout.strip() or "unknown"
+    return commit + ("-dirty" if git("status", "--porcelain", "--untracked-files=no", "--", "explorekit", "plugins") else "")
+
+
+def config_label(config: dict[str, Any]) -> str:
+    """The configuration's label: the config's ``label`` (``+variant=...``), else the strategy with +S(β) (NF, IG+S(2))."""
+    from explorekit.experiments.comparison import label_for
+
+    strategy = (config.get("strategy") or {}).get("name", "?")
+    return str(config.get("label") or label_for(str(strategy), float(config.get("beta") or 0.0)))
+
+
+def run_name(run_info: dict[str, Any]) -> str:
+    """A name that tells an episode's runs apart: map, configuration label, saliency provider when one runs,
+    and seed: ``kth_50052750 NF+S(-2) gradcam seed0``."""
+    config = run_info.get("config") or {}
+    saliency = (config.get("saliency") or {}).get("name", "none")
+    return " ".join([str(run_info["map_id"]), config_label(config), *([saliency] if saliency != "none" else []),
+                     f"seed{run_info['seed']}"])
 
 
 def flatten(tree: Any, prefix: str = "") -> dict[str, str]:
@@ -100,16 +128,19 @@ def flatten(tree: Any, prefix: str = "") -> dict[str, str]:
     return {prefix.rstrip("."): json.dumps(tree) if isinstance(tree, (list, tuple)) else str(tree)}
 
 
-def start_run(run_dir: Path | str, uri: str, experiment: str, run_info: dict[str, Any], tags: dict[str, str] | None = None) -> str:
-    """Create the MLflow run of the episode in ``run_dir`` (status ``RUNNING``) with its params and tags;
-    ``run_info`` holds ``map_id``, ``seed`` and ``config``. Returns the run id."""
+def start_run(run_dir: Path | str, uri: str, experiment: str, run_info: dict[str, Any], tags: dict[str, str] | None = None,
+              start_ms: int | None = None) -> str:
+    """Create the MLflow run of the episode in ``run_dir`` (status ``RUNNING``, started at ``start_ms``, else now)
+    with its params and tags; ``run_info`` holds ``map_id``, ``seed`` and ``config``. The ``label`` param is the
+    configuration's label, derived from the strategy and β where the config sets none. Returns the run id."""
     from mlflow.entities import Param
 
     client = tracking_client(uri)
     experiment_id = ensure_experiment(uri, experiment)
     all_tags = {"run_dir": str(Path(run_dir).resolve()), "map_id": str(run_info["map_id"]), "status": "running", **(tags or {})}
-    run = with_retries(lambda: client.create_run(experiment_id, tags=all_tags, run_name=f"{run_info['map_id']}-seed{run_info['seed']}"))
-    params = [Param(k, v[:6000]) for k, v in flatten(run_info["config"]).items()]
+    run = with_retries(lambda: client.create_run(experiment_id, start_time=start_ms, tags=all_tags, run_name=run_name(run_info)))
+    config = {**run_info["config"], "label": config_label(run_info["config"])}
+    params = [Param(k, v[:6000]) for k, v in flatten(config).items()]
     for i in range(0, len(params), 100):
         with_retries(lambda chunk=params[i : i + 100]: client.log_batch(run.info.run_id, params=chunk))
     return run.info.run_id
@@ -128,8 +159,11 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     summary = json.loads((run_dir / RESULT_FILE).read_text())
     curve = read_curve(run_dir / CURVE_FILE)
     client = tracking_client(uri)
+    # A folder logged after the fact (explorekit sync) keeps the times it ran: it ended when result.json was written.
+    end_ms = int((run_dir / RESULT_FILE).stat().st_mtime * 1000) if run_id is None else None
     if run_id is None:
-        run_id = start_run(run_dir, uri, experiment, summary, tags)
+        start_ms = None if end_ms is None else end_ms - int(1000 * float(summary.get("wall_time_s", 0.0)))
+        run_id = start_run(run_dir, uri, experiment, summary, tags, start_ms=start_ms)
     now = int(time.time() * 1000)
     per_second: dict[int, float] = {}
     for t, c in zip(curve.time_s, curve.coverage):
@@ -151,7 +185,8 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     with_retries(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", summary["status"]),
                                                         RunTag("status", summary["status"])]))
     _log_artifacts(client, run_id, run_dir)
-    with_retries(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED"))
+    with_retries(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED",
+                                               end_time=end_ms))
     return run_id
 
 
