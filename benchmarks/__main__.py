@@ -11,7 +11,7 @@ from pathlib import Path
 from benchmarks.machine import describe
 from benchmarks.report import update_readme
 
-SUITES = ("bench_engine", "bench_saliency", "bench_scaling")
+SUITES = ("bench_engine", "bench_saliency", "bench_scaling", "bench_gym")
 RESULTS = Path(__file__).parent / "results.json"
 
 

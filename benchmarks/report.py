@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import statistics
 from pathlib import Path
 from typing import Any
 
@@ -88,6 +89,17 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             ("saliency map 500×500, forward-only fast path, eager network", f"{ms['fast_path_gradcam_eager']:.0f} ms", ""),
             ("saliency map 500×500, forward-only fast path through the frozen TorchScript copy (the default)",
              f"{ms['fast_path_gradcam']:.0f} ms", f"≤ 200 ms ({saliency['speedup_fast_vs_gradcam']:.1f}× the library)"),
+        ]
+    gym = report.get("bench_gym")
+    if gym:
+        run_ms = statistics.median(e["run_ms_per_decision"] for e in gym["episodes"])
+        out += [
+            (f"NF episode on {gym['map']}, wall time per decision through `explorekit run` (median of 3 seeds, "
+             f"load average {gym.get('load_average_1min_at_start', 0):.0f} on the machine at the start)", f"{run_ms:.1f} ms", ""),
+            ("the same episode stepped through the Gymnasium environment, observation with the map image (the default)",
+             f"{gym['env_over_run_with_map'] - 1:+.0%}", "≤ +10 %"),
+            ("the same, observation without the map image (`include_map=False`)",
+             f"{gym['env_over_run_features_only'] - 1:+.0%}", "≤ +10 %"),
         ]
     return out
 

@@ -50,7 +50,7 @@ from explorekit.frontier_observation import (
     pose_bounds,
 )
 from explorekit.plugins import Registry, default_registry
-from explorekit.protocols import Strategy, UtilityStrategy
+from explorekit.protocols import Observation, Strategy, UtilityStrategy
 from explorekit.results import RunResult, write_result
 from explorekit.runner import Episode, View, build_components
 from explorekit.utility import FrontierScores, score_frontiers
@@ -112,6 +112,7 @@ class FrontierExplorationEnv(gymnasium.Env):
         self.action_space = spaces.Discrete(k)
         self.episode: Episode | None = None
         self.view: View | None = None
+        self.now: Observation | None = None
         self.scores: FrontierScores | None = None
         self.termination_scores: dict[str, float] = {}
         self.slots = np.zeros(0, dtype=np.int64)
@@ -119,7 +120,8 @@ class FrontierExplorationEnv(gymnasium.Env):
         self._wall0 = 0.0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Start the episode of ``explorekit run … seed=<seed>`` and return its first decision's observation."""
+        """Start the episode of ``explorekit run … seed=<seed>`` and return its first decision's observation
+        (``options`` are not read: the episode is the config's)."""
         super().reset(seed=seed)
         if seed is not None:
             check_range("seed", seed, low=0, integer=True)
@@ -136,6 +138,7 @@ class FrontierExplorationEnv(gymnasium.Env):
         """Observe and score the next decision; end the episode when a criterion fires or no frontier is left."""
         episode = self._running()
         self.view = episode.observe()
+        self.now = self.view.observation
         self.termination_scores = episode.score(self.view)
         self.scores, self.slots = None, np.zeros(0, dtype=np.int64)
         if episode.status != "running":
@@ -158,6 +161,7 @@ class FrontierExplorationEnv(gymnasium.Env):
         structure = episode.note_saliency(view)
         step = episode.travel(view, goal)
         episode.record(view, goal, step, self.termination_scores, structure)
+        self.now, self.scores, self.slots = step.observation, None, np.zeros(0, dtype=np.int64)
         if episode.status == "running":
             self._advance()
         new_m2 = (episode.recorder.last_coverage - coverage0) * episode.reachable_m2
@@ -192,8 +196,8 @@ class FrontierExplorationEnv(gymnasium.Env):
         return status not in TRUNCATING_STATUSES, status in TRUNCATING_STATUSES
 
     def _observation(self) -> dict[str, np.ndarray]:
-        assert self.view is not None
-        known = self.view.observation.known
+        assert self.view is not None and self.now is not None
+        known = self.now.known
         if self.scores is None:
             features = np.zeros((self.settings.max_frontiers, len(FEATURES)), dtype=np.float32)
         else:
@@ -201,14 +205,14 @@ class FrontierExplorationEnv(gymnasium.Env):
             ig = raw.get("ig", np.zeros(len(self.view.frontiers)))
             features, _ = frontier_features(self.view.frontiers, ig, self.scores.dist_m, raw["s"], known.resolution_m,
                                             self.slots, self.settings.max_frontiers)
-        observation = {"frontiers": features, "pose": pose_array(self.view.observation.pose)}
+        observation = {"frontiers": features, "pose": pose_array(self.now.pose)}
         return ({"map": map_image(known, self.settings)} | observation) if self.settings.include_map else observation
 
     def _info(self) -> dict[str, Any]:
-        episode, view = self._running(), self.view
-        assert view is not None
+        episode, view, now = self._running(), self.view, self.now
+        assert view is not None and now is not None
         return {"action_mask": self.action_masks(), "frontier_ids": [view.frontiers[i].id for i in self.slots],
-                "coverage": episode.recorder.last_coverage, "time_s": float(episode.obs.time_s) if episode.obs else 0.0,
+                "coverage": episode.recorder.last_coverage, "time_s": float(now.time_s),
                 "decision": episode.decision, "status": episode.status, "reason": episode.reason}
 
     def action_masks(self) -> np.ndarray:
@@ -237,15 +241,14 @@ class FrontierExplorationEnv(gymnasium.Env):
 
     def render(self) -> np.ndarray | None:
         """``rgb_array``: the known map with the trajectory (as ``final_map.png``), RGB uint8."""
-        if self.render_mode is None or self.view is None:
+        if self.render_mode is None or self.now is None:
             return None
-        episode = self._running()
-        trajectory = np.array(episode.trajectory, dtype=np.float64).reshape(-1, 2)
-        return np.ascontiguousarray(map_with_trajectory(self.view.observation.known, trajectory)[:, :, ::-1])
+        trajectory = np.array(self._running().trajectory, dtype=np.float64).reshape(-1, 2)
+        return np.ascontiguousarray(map_with_trajectory(self.now.known, trajectory)[:, :, ::-1])
 
     def close(self) -> None:
         """Drop the episode; the environment can be reset again."""
-        self.episode, self.view, self.scores = None, None, None
+        self.episode, self.view, self.now, self.scores = None, None, None, None
 
 
 if ENV_ID not in gymnasium.registry:

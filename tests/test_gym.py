@@ -18,7 +18,7 @@ from explorekit.config import compose
 from explorekit.gym import ENV_ID, FrontierExplorationEnv
 from explorekit.nn.model import get_classifier
 from explorekit.policy_file import PolicyFileError, load_policy
-from explorekit.runner import run_episode
+from explorekit.runner import INPUT_ERRORS, run_episode
 from explorekit.testing import check_strategy
 from explorekit_maps.sources import bundled_maps
 from explorekit_strategies.policy import LearnedPolicy
@@ -97,6 +97,17 @@ def test_the_time_budget_truncates_and_exhausted_frontiers_terminate():
         env.step(0)
 
 
+def test_a_runner_guard_truncates_with_the_observation_after_the_last_travel():
+    env = FrontierExplorationEnv([*SMALL_PLAN, "runner.max_decisions=3"], include_map=False)
+    env.reset(seed=0)
+    for _ in range(3):
+        obs, _, terminated, truncated, info = env.step(0)
+    assert truncated and not terminated and info["status"] == "truncated" and "runner.max_decisions=3" in info["reason"]
+    pose = env.episode.obs.pose
+    assert obs["pose"][:2].tolist() == pytest.approx([pose.x, pose.y]) and info["time_s"] == env.episode.obs.time_s
+    assert not obs["frontiers"].any() and not info["action_mask"].any()
+
+
 def test_actions_outside_the_mask_or_the_space_are_handled_as_documented():
     with pytest.raises(RuntimeError, match="reset"):
         FrontierExplorationEnv(SMALL_PLAN, include_map=False).step(0)
@@ -146,6 +157,7 @@ def test_bad_policy_files_are_refused_with_the_reason(tmp_path):
     torch.jit.save(torch.jit.script(Nearest()), str(tmp_path / "bare.pt"))
     with pytest.raises(PolicyFileError, match="has no explorekit_policy.json"):
         load_policy(tmp_path / "bare.pt")
-    proc = subprocess.run([EXPLOREKIT, "run", "tracking=none", *SMALL_PLAN, "strategy=policy", f"strategy.path={tmp_path / 'bare.pt'}",
-                           f"hydra.run.dir={tmp_path / 'h'}"], capture_output=True, text=True, cwd=tmp_path)
-    assert proc.returncode == 2 and "explorekit_policy.json" in proc.stderr
+    assert issubclass(PolicyFileError, INPUT_ERRORS), "explorekit run reports it as bad input, exit status 2"
+    with pytest.raises(PolicyFileError, match="bare.pt has no explorekit_policy.json"):
+        run_episode(compose([*SMALL_PLAN, "tracking=none", "strategy=policy", f"strategy.path={tmp_path / 'bare.pt'}"]), tmp_path / "o")
+    assert not (tmp_path / "o").exists(), "refused before the run starts"
