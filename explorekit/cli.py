@@ -28,6 +28,9 @@ commands:
                           Table I (Markdown, LaTeX, HTML), the progression plot and the +S(beta)
                           statistics from MLflow (--sweep alone finds its experiment; --compare: any two
                           configurations), logged as a "report" run in the experiment E-reports
+  replay RUN_DIR [--out F.gif|F.mp4] [--every N] [--fps F]
+                          an animation of a finished run (map, robot, frontiers by utility, saliency areas),
+                          replayed from its result.json and checked against its decisions.jsonl
   sync [PATHS] [--uri U]  upload run folders missing from the tracking store (after an outage)
   evaluate-termination DIR [--checkpoint C] [--out O]
                           accuracy, precision, recall and F1 of the termination classifier on a folder
@@ -181,6 +184,15 @@ def main(argv: list[str] | None = None) -> None:
             from training.predict import agreement_main
 
             raise SystemExit(agreement_main(rest))
+        elif command == "replay":
+            from explorekit.experiments.replay import ReplayError
+            from explorekit.experiments.replay import main as replay_main
+
+            try:
+                replay_main(rest)
+            except ReplayError as exc:
+                print(f"explorekit: error: {exc}", file=sys.stderr)
+                raise SystemExit(2) from None
         elif command == "sync":
             from explorekit.experiments.sync import main as sync_main
 
