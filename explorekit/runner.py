@@ -127,13 +127,28 @@ def _with_footprint(clear: np.ndarray, known: OccupancyGrid, robot_cell: tuple[i
     return passable
 
 
-def _save_overlay(output_dir: Path, decision: int, known: OccupancyGrid, saliency: SaliencyMap, frontiers: list[Frontier]) -> None:
-    """The paper-style picture of one decision: heatmap, saliency areas, frontiers coloured by S(f)."""
-    from explorekit.nn.overlays import saliency_panels, save_png
+@dataclass(frozen=True)
+class OverlayScene:
+    """What one decision's overlay shows: its map, saliency, frontiers, the chosen one, and when it was taken."""
 
-    folder = output_dir / "overlays"
-    folder.mkdir(parents=True, exist_ok=True)
-    save_png(folder / f"saliency_{decision:04d}.png", saliency_panels(known, saliency, [f.centroid_cell for f in frontiers]))
+    decision: int
+    known: OccupancyGrid
+    saliency: SaliencyMap
+    frontiers: list[Frontier]
+    chosen: int | None
+    time_s: float
+    coverage: float
+
+
+def _save_overlay(output_dir: Path, scene: OverlayScene) -> None:
+    """The paper-style picture of one decision: heatmap, saliency areas, frontiers coloured by S(f), the choice."""
+    from explorekit.nn.overlays import decision_overlay, save_png
+
+    p = scene.saliency.p_explored
+    caption = (f"decision {scene.decision}, t = {scene.time_s:.0f} s, coverage {100 * scene.coverage:.1f} %"
+               + (f", P(explored) = {p:.2f}" if p is not None else ""))
+    picture = decision_overlay(scene.known, scene.saliency, [f.centroid_cell for f in scene.frontiers], scene.chosen, caption)
+    save_png(output_dir / "overlays" / f"saliency_{scene.decision:04d}.png", picture)
 
 
 def _stall_reason(stalled: list[DecisionRecord]) -> str:
@@ -229,7 +244,7 @@ class Episode:
         self.unreachable_total = 0
         self.status, self.reason, self.error = "running", "", None
         self.known_cells, self.stale, self.decision = -1, 0, 0
-        self.last_overlay: tuple[int, SaliencyMap, list[Frontier]] | None = None
+        self.last_overlay: OverlayScene | None = None
         self.index: MapIndex | None = None
         # Observers are registered before the run starts; a hook call with no implementation still
         # costs pluggy's dispatch, at every one of an episode's thousands of scans.
@@ -360,19 +375,23 @@ class Episode:
             self.blacklist.fail(goal.cell)
         return step
 
-    def note_saliency(self, view: View) -> tuple[Any, ...]:
-        """Keep the decision's S(f) values and overlay; returns its saliency structure for the decision log."""
+    def note_saliency(self, view: View, goal: Goal | None = None) -> tuple[Any, ...]:
+        """Keep the decision's S(f) values and overlay (``goal``: the chosen frontier, ringed); returns its saliency
+        structure for the decision log."""
         saliency = view.saliency
         if saliency is None:
             return ()
         values = frontier_saliency(view.frontiers, saliency).tolist()
         areas = area_structure(saliency, known_pixels(view.observation.known, saliency.transform))
         self.saliency_values.extend(values)
+        chosen = next((k for k, f in enumerate(view.frontiers) if goal is not None and f.id == goal.frontier_id), None)
+        scene = OverlayScene(view.decision, view.observation.known, saliency, view.frontiers, chosen,
+                             float(view.observation.time_s), float(view.coverage))
         every = self.spec.runner.overlay_every
         if every and view.decision % every == 0:
             with self._timed("overlays"):
-                _save_overlay(self.output_dir, view.decision, view.observation.known, saliency, view.frontiers)
-        self.last_overlay = (view.decision, saliency, view.frontiers)
+                _save_overlay(self.output_dir, scene)
+        self.last_overlay = scene
         return (areas.areas, areas.area_fractions, areas.all_zero, len(set(values)))
 
     def record(self, view: View, goal: Goal, step: StepResult, scores: dict[str, float], structure: tuple[Any, ...]) -> None:
@@ -407,7 +426,7 @@ class Episode:
         if self.status != "running":
             return
         goal = self.decide(view)
-        structure = self.note_saliency(view)
+        structure = self.note_saliency(view, goal)
         if goal is None:
             self.end_exhausted()
             return
@@ -445,10 +464,11 @@ class Episode:
         result = self.result(time.perf_counter() - wall0)
         assert self.obs is not None
         if self.spec.runner.overlay_every and self.last_overlay is not None:
-            decision, saliency, frontiers = self.last_overlay
-            _save_overlay(self.output_dir, decision, self.obs.known, saliency, frontiers)
+            _save_overlay(self.output_dir, replace(self.last_overlay, known=self.obs.known))
         write_result(result, self.output_dir, self.records, extra)
-        save_final_map(self.obs.known, result.trajectory, self.output_dir / "final_map.png")
+        label = self.spec.raw.get("label") or self.spec.strategy.name + (f"+S({self.spec.beta:g})" if self.spec.beta else "")
+        title = f"{result.map_id} {label} seed {result.seed}: {result.status}"
+        save_final_map(self.obs.known, result.trajectory, self.output_dir / "final_map.png", title, result.final_coverage)
         self.hook.explorekit_run_end(result=result, output_dir=self.output_dir)
         return result
 

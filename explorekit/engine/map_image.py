@@ -1,4 +1,5 @@
-"""The final map of a run with the robot's trajectory drawn on it, as a PNG."""
+"""The final map of a run with the robot's trajectory drawn on it: as an image array, and as a captioned PNG
+(title, legend, scale bar, coverage)."""
 
 from __future__ import annotations
 
@@ -25,7 +26,40 @@ def map_with_trajectory(known: OccupancyGrid, trajectory_xy: np.ndarray) -> np.n
     return image
 
 
-def save_final_map(known: OccupancyGrid, trajectory_xy: np.ndarray, path: Path) -> Path:
-    """Write ``map_with_trajectory`` to ``path``."""
-    cv2.imwrite(str(path), map_with_trajectory(known, trajectory_xy))
+def save_final_map(known: OccupancyGrid, trajectory_xy: np.ndarray, path: Path, title: str = "", coverage: float | None = None) -> Path:
+    """Write the map with its trajectory to ``path``: ``title`` and ``coverage`` above it, a legend of the path and
+    its start and end marks, and a scale bar in metres."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    image = map_with_trajectory(known, trajectory_xy)[:, :, ::-1]
+    height, width = image.shape[:2]
+    inches = 9.0 / max(height, width)
+    figure = Figure(figsize=(max(4.5, width * inches), max(3.0, height * inches) + 0.9), layout="constrained")
+    axis = figure.subplots()
+    axis.imshow(image, interpolation="antialiased")
+    axis.set_axis_off()
+    bar_m = _scale_bar_m(width * known.resolution_m)
+    bar_px = bar_m / known.resolution_m
+    x0, y0 = width * 0.04, height * 0.96
+    axis.plot([x0, x0 + bar_px], [y0, y0], color="black", lw=3, solid_capstyle="butt")
+    axis.text(x0 + bar_px / 2, y0 - height * 0.015, f"{bar_m:g} m", ha="center", va="bottom", fontsize=9)
+    handles = [Line2D([], [], color=(0, 60 / 255, 200 / 255), lw=1.5, label="path"),
+               Line2D([], [], marker="o", ls="", color=(0, 160 / 255, 0), label="start"),
+               Line2D([], [], marker="o", ls="", color=(220 / 255, 0, 0), label="end"),
+               Line2D([], [], marker="s", ls="", mfc="white", mec="grey", label="free"),
+               Line2D([], [], marker="s", ls="", color="black", label="occupied"),
+               Line2D([], [], marker="s", ls="", color=(205 / 255,) * 3, label="unknown")]
+    figure.legend(handles=handles, loc="outside lower center", ncols=6, fontsize=8, frameon=False)
+    heading = title + (f" — coverage {100 * coverage:.1f} % of the reachable area" if coverage is not None else "")
+    if heading:
+        figure.suptitle(heading, fontsize=10)
+    figure.savefig(path, dpi=110)
     return path
+
+
+def _scale_bar_m(width_m: float) -> float:
+    """A round length (1, 2 or 5 × 10^k m) near a fifth of the map's width."""
+    target = max(width_m / 5, 1e-3)
+    power = 10.0 ** np.floor(np.log10(target))
+    return float(max(step * power for step in (1, 2, 5) if step * power <= target))

@@ -128,3 +128,48 @@ def show_overlay(
     if title:
         figure.suptitle(title)
     return figure
+
+
+def _colourbar(height: int, cmap: str, vmax: float, label: str) -> np.ndarray:
+    """A vertical colour bar (``cmap`` on [0, vmax], high at the top) with its label and end values, RGB uint8."""
+    bar = np.full((height, 86, 3), 255, np.uint8)
+    top, bottom = 24, height - 24
+    ramp = _colours(np.linspace(vmax, 0.0, bottom - top)[:, None].repeat(16, axis=1), cmap, vmax)
+    bar[top:bottom, 8:24] = ramp
+    cv2.rectangle(bar, (8, top), (23, bottom - 1), (0, 0, 0), 1)
+    for value, y in ((vmax, top + 4), (vmax / 2, (top + bottom) // 2 + 4), (0.0, bottom)):
+        cv2.putText(bar, f"{value:.2f}", (28, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(bar, label, (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+    return bar
+
+
+def decision_overlay(
+    known: OccupancyGrid, saliency: SaliencyMap, centroids: Sequence[tuple[float, float]], chosen: int | None, caption: str,
+    scale: int = 4,
+) -> np.ndarray:
+    """The two panels of ``saliency_panels`` for one decision, each the model's whole input drawn ``scale`` times
+    larger so that frontiers stay apart: Grad-CAM with its colour bar | areas and frontiers by S(f) with theirs,
+    the chosen frontier ringed in red, under a ``caption`` line (decision, time, coverage, P(explored))."""
+    image = render_in_frame(known, saliency.transform)
+    vmax = shared_vmax(saliency, centroids)
+    size = (image.shape[1] * scale, image.shape[0] * scale)
+    left = cv2.resize(heatmap_overlay(image, saliency), size, interpolation=cv2.INTER_NEAREST)
+    right = cv2.resize(areas_overlay(image, saliency, vmax=vmax), size, interpolation=cv2.INTER_NEAREST)
+    values = _colours(np.array([saliency.value_at_cell(r, c) for r, c in centroids], dtype=np.float64), VALUE_CMAP, vmax)
+    for k, ((row, col), colour) in enumerate(zip(centroids, values)):
+        prow, pcol = saliency.transform.cell_to_pixel(row, col)
+        centre = (pcol * scale + scale // 2, prow * scale + scale // 2)
+        cv2.circle(right, centre, 6, tuple(int(v) for v in colour), -1, cv2.LINE_AA)
+        cv2.circle(right, centre, 6, (0, 0, 0), 1, cv2.LINE_AA)
+        if k == chosen:
+            cv2.circle(right, centre, 12, (230, 0, 0), 3, cv2.LINE_AA)
+    height = size[1]
+    gap = np.full((height, 8, 3), 255, np.uint8)
+    row = np.concatenate([left, _colourbar(height, HEAT_CMAP, 1.0, "heat"), gap, right,
+                          _colourbar(height, VALUE_CMAP, vmax, "S(f)")], axis=1)
+    band = np.full((44, row.shape[1], 3), 255, np.uint8)
+    cv2.putText(band, caption, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    legend = (f"left: Grad-CAM (not-explored); right: saliency areas (theta = {saliency.theta:g}) by mean heat, "
+              "frontiers by S(f), red ring: chosen frontier")
+    cv2.putText(band, legend, (6, 37), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (70, 70, 70), 1, cv2.LINE_AA)
+    return np.concatenate([band, row], axis=0)
