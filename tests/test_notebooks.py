@@ -16,6 +16,9 @@ def test_notebook_executes(path, tmp_path):
     NotebookClient(notebook, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     errors = [o for c in notebook.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
     assert not errors
+    warnings = [o.text for c in notebook.cells if c.cell_type == "code" for o in c.get("outputs", [])
+                if o.output_type == "stream" and o.name == "stderr" and "Warning" in o.text]
+    assert not warnings, warnings
 
 
 def test_there_are_five_notebooks():
