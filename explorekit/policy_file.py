@@ -13,6 +13,9 @@ this module only where a policy is saved or run.
 from __future__ import annotations
 
 import json
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -25,6 +28,15 @@ from explorekit.validation import ConfigError
 FORMAT = "explorekit-policy"
 FORMAT_VERSION = 1
 METADATA_FILE = "explorekit_policy.json"
+
+
+@contextmanager
+def _torchscript() -> Iterator[None]:
+    """Silence torch's deprecation notice of TorchScript: it is still the format that loads without the
+    policy class's source, which a ``policy`` run must not need."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"`torch\.jit\.\w+` is deprecated", category=FutureWarning)
+        yield
 
 
 class PolicyFileError(ConfigError):
@@ -54,11 +66,13 @@ class Policy:
 
 def save_policy(module: torch.nn.Module, path: str | Path, settings: ObservationSettings) -> Path:
     """Script ``module`` (unless it is already TorchScript) and save it with ``settings`` to ``path``."""
-    scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
+    with _torchscript():
+        scripted = module if isinstance(module, torch.jit.ScriptModule) else torch.jit.script(module)
     metadata = {"format": FORMAT, "format_version": FORMAT_VERSION, "features": list(FEATURES), "observation": asdict(settings)}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.jit.save(scripted, str(path), _extra_files={METADATA_FILE: json.dumps(metadata)})
+    with _torchscript():
+        torch.jit.save(scripted, str(path), _extra_files={METADATA_FILE: json.dumps(metadata)})
     return path
 
 
@@ -69,7 +83,8 @@ def load_policy(path: str | Path) -> Policy:
         raise PolicyFileError(f"policy file {path} does not exist (save one with explorekit.policy_file.save_policy)")
     extra = {METADATA_FILE: ""}
     try:
-        module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
+        with _torchscript():
+            module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
     except Exception as exc:  # noqa: BLE001 - torch raises several types for a file that is not TorchScript
         detail = str(exc).splitlines()[0] if str(exc) else ""
         raise PolicyFileError(f"policy file {path} is not a TorchScript module ({type(exc).__name__}: {detail})") from None
