@@ -37,7 +37,8 @@ def test_one_run_prints_the_table_and_writes_its_files(tmp_path):
     result = json.loads((tmp_path / "o" / "result.json").read_text())
     assert result["seed"] == 3 and result["config"]["strategy"]["name"] == "ig"
     image = cv2.imread(str(tmp_path / "o" / "final_map.png"))
-    assert image.shape[:2] == (256, 786)
+    height, width = image.shape[:2]
+    assert width >= 786 and height >= 256 + 60  # the 256 x 786 grid at a pixel per cell or more, with title and legend
 
 
 def test_the_default_experiment_records_t_bar_with_the_shipped_checkpoint(tmp_path):

@@ -34,7 +34,8 @@ def save_final_map(known: OccupancyGrid, trajectory_xy: np.ndarray, path: Path, 
 
     image = map_with_trajectory(known, trajectory_xy)[:, :, ::-1]
     height, width = image.shape[:2]
-    inches = 9.0 / max(height, width)
+    dpi = 110
+    inches = max(9.0 / max(height, width), 1.0 / dpi)  # at least one pixel per cell, at least 9 inches across
     figure = Figure(figsize=(max(4.5, width * inches), max(3.0, height * inches) + 0.9), layout="constrained")
     axis = figure.subplots()
     axis.imshow(image, interpolation="antialiased")
@@ -54,7 +55,7 @@ def save_final_map(known: OccupancyGrid, trajectory_xy: np.ndarray, path: Path, 
     heading = title + (f" — coverage {100 * coverage:.1f} % of the reachable area" if coverage is not None else "")
     if heading:
         figure.suptitle(heading, fontsize=10)
-    figure.savefig(path, dpi=110)
+    figure.savefig(path, dpi=dpi)
     return path
 
 
