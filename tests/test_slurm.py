@@ -133,4 +133,9 @@ def test_the_scheduler_state_comes_from_sacct_or_squeue(cancelled_sweep):
     state = job_states([victim])[victim]
     assert state.startswith("CANCELLED"), f"accounting {accounting()}: {state}"
     if accounting() == "on":
-        assert state.startswith("CANCELLED by ")  # sacct names who cancelled it
+        # slurmdbd records a job asynchronously; until it has, squeue answers without the "by".
+        deadline = time.monotonic() + 60
+        while not state.startswith("CANCELLED by ") and time.monotonic() < deadline:
+            time.sleep(2)
+            state = job_states([victim])[victim]
+        assert state.startswith("CANCELLED by "), state  # sacct names who cancelled it
