@@ -4,9 +4,14 @@ and plugins/, and no function longer than 80 lines there or in training/."""
 from __future__ import annotations
 
 import ast
+import importlib
+import sys
 from pathlib import Path
 
+import pytest
+
 from conftest import REPO
+from explorekit.engine import grid
 
 MAX_FUNCTION_LINES = 80
 PACKAGE_ROOTS = [REPO / "explorekit", *sorted(p for p in (REPO / "plugins").iterdir() if (p / "__init__.py").exists())]
@@ -134,12 +139,7 @@ def test_imports_run_one_way_from_the_cli_down_to_the_engine():
 
 
 def test_a_module_s_old_flat_path_loads_the_moved_module_with_a_warning():
-    import importlib
-
-    import pytest
-
-    from explorekit.engine import grid
-
+    sys.modules.pop("explorekit.grid", None)  # an earlier import of the old path would hide the warning
     with pytest.warns(DeprecationWarning, match="explorekit.grid moved to explorekit.engine.grid"):
         old = importlib.import_module("explorekit.grid")
     assert old is grid

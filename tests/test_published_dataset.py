@@ -49,8 +49,9 @@ def test_combined_data_sets_read_as_one_with_their_buildings_kept_apart(tmp_path
     assert len(rows) == 2 * len(first)
     assert {r["source"] for r in rows} == {"a", "b"}
     assert len({r["building"] for r in rows}) == 2 * len({r["building"] for r in first})
-    val = load_split(tmp_path / "both", rows[:1] + [r for r in rows if r["source"] == "b"][:1], "train", 64, heat=True)
-    assert val.images.shape == (2, 64, 64) and val.heat.any()
+    one_each = [next(r for r in rows if r["source"] == name and r["split"] == "train") for name in ("a", "b")]
+    train = load_split(tmp_path / "both", one_each, "train", 64, heat=True)
+    assert train.images.shape == (2, 64, 64) and all(heat.any() for heat in train.heat)
     (tmp_path / "a" / "generate_config.json").write_text(json.dumps({"labels": {"max_missing_fraction": 0.05}}))
     with pytest.raises(DatasetError, match="different rules"):
         combine(tmp_path / "again", [tmp_path / "a", tmp_path / "b"])
