@@ -3,10 +3,11 @@ environment (``explorekit.gym``) and in the ``policy`` strategy that runs a trai
 ``explorekit run``, so a policy meets at run time exactly what it was trained on.
 
 An observation holds
-- ``map``: the known grid rendered as the termination classifier's input (uint8, 1 × S × S; the
-  shipped checkpoint's framing by default: 128 px, 10 m margin, walls kept black), left out with
-  ``include_map=False`` for policies that read the features alone (rendering is most of the cost
-  the observation adds to a decision);
+- ``map``: the known grid rendered as a grey image (uint8, 1 × S × S; 128 px, 10 m margin around the
+  known cells). By default each pixel is a whole block of cells with its walls kept black
+  (``explorekit.nn.block_render``, about 5 ms a decision on a 65 × 86 m floor); ``interpolation`` set to
+  one of ``explorekit.nn.render``'s gives the termination classifier's own input instead, at about
+  six times the cost. ``include_map=False`` leaves it out for policies that read the features alone;
 - ``frontiers``: one row per candidate slot, ``FEATURES`` = (IG in m², path distance in m, S(f),
   frontier length in m), zeros in empty slots;
 - ``mask`` (``info["action_mask"]`` in the environment): 1 where a slot holds a frontier;
@@ -24,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from explorekit.engine.grid import OccupancyGrid, Pose2D
+from explorekit.nn.block_render import render_blocks
 from explorekit.nn.render import INTERPOLATIONS, render_grid
 from explorekit.validation import check_choice, check_range
 
@@ -31,6 +33,7 @@ if TYPE_CHECKING:
     from explorekit.engine.frontiers import Frontier
 
 FEATURES: tuple[str, ...] = ("ig_m2", "dist_m", "s", "size_m")
+MAP_RENDERS: tuple[str, ...] = ("blocks", *INTERPOLATIONS)
 
 
 @dataclass(frozen=True)
@@ -40,14 +43,14 @@ class ObservationSettings:
     max_frontiers: int = 32
     image_size: int = 128
     margin_m: float = 10.0
-    interpolation: str = "walls"
+    interpolation: str = "blocks"
     include_map: bool = True
 
     def __post_init__(self) -> None:
         check_range("max_frontiers", self.max_frontiers, low=1, integer=True)
         check_range("image_size", self.image_size, low=8, high=1024, integer=True)
         check_range("margin_m", self.margin_m, low=0.0)
-        check_choice("interpolation", self.interpolation, list(INTERPOLATIONS))
+        check_choice("interpolation", self.interpolation, list(MAP_RENDERS))
 
 
 def candidate_slots(dist_m: np.ndarray, max_frontiers: int) -> np.ndarray:
@@ -70,7 +73,9 @@ def frontier_features(frontiers: list[Frontier], ig_cells: np.ndarray, dist_m: n
 
 
 def map_image(known: OccupancyGrid, settings: ObservationSettings) -> np.ndarray:
-    """The ``map`` array of an observation: ``known`` rendered as the classifier's input, 1 × S × S."""
+    """The ``map`` array of an observation: ``known`` rendered by ``settings.interpolation``, 1 × S × S."""
+    if settings.interpolation == "blocks":
+        return render_blocks(known, settings.image_size, settings.margin_m).image[np.newaxis]
     rendered = render_grid(known, settings.image_size, margin_m=settings.margin_m, interpolation=settings.interpolation)  # type: ignore[arg-type]
     return rendered.image[np.newaxis].copy()
 

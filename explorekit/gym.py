@@ -83,7 +83,7 @@ class FrontierExplorationEnv(gymnasium.Env):
         max_frontiers: int = 32,
         image_size: int = 128,
         margin_m: float = 10.0,
-        interpolation: str = "walls",
+        interpolation: str = "blocks",
         include_map: bool = True,
         time_cost_per_s: float = 0.1,
         invalid_action: str = "nearest",
