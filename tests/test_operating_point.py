@@ -9,7 +9,7 @@ import torch
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 from explorekit.nn.model import load_checkpoint
 from explorekit.nn.render import render_grid
-from training.operating_point import fold_margin, lowest_threshold
+from training.operating_point import fold_margin, lowest_threshold, strictest_threshold
 
 
 def test_lowest_threshold_keeps_the_false_explored_share_within_the_bound() -> None:
@@ -31,6 +31,29 @@ def test_lowest_threshold_keeps_the_false_explored_share_within_the_bound() -> N
 def test_lowest_threshold_needs_both_classes() -> None:
     with pytest.raises(ValueError, match="both classes"):
         lowest_threshold(np.zeros(4, dtype=int), np.linspace(0, 1, 4), 0.05)
+
+
+def test_strictest_threshold_holds_the_bound_on_every_source() -> None:
+    # "sim" has a confident not-explored map (0.9) that the union's threshold would let through.
+    labels = np.array([0, 0, 0, 1, 1] + [0] * 9 + [1] * 3)
+    p = np.array([0.1, 0.5, 0.9, 0.95, 0.97] + [0.1] * 9 + [0.6, 0.7, 0.8])
+    sources = ["sim"] * 5 + ["published"] * 12
+    union = lowest_threshold(labels, p, 0.1)
+    assert np.sum((p[:5] >= union) & (labels[:5] == 0)) == 1  # a third of sim's not-explored maps pass
+    threshold, per_source = strictest_threshold(labels, p, sources, 0.1)
+    assert per_source == {"sim": pytest.approx(0.925), "published": pytest.approx(0.35)}
+    assert threshold == per_source["sim"]
+    for name in ("sim", "published"):
+        mask = np.array(sources) == name
+        assert np.sum((p[mask] >= threshold) & (labels[mask] == 0)) <= 0.1 * np.sum(labels[mask] == 0)
+
+
+def test_strictest_threshold_skips_a_one_class_source_and_needs_one_with_both() -> None:
+    labels, p = np.array([0, 1, 0, 0]), np.array([0.2, 0.8, 0.99, 0.98])
+    threshold, per_source = strictest_threshold(labels, p, ["a", "a", "b", "b"], 0.0)
+    assert per_source == {"a": pytest.approx(0.5)} and threshold == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="at least one source"):
+        strictest_threshold(np.zeros(3, dtype=int), np.ones(3), ["a", "b", "b"], 0.0)
 
 
 def test_folded_margin_moves_the_decision_exactly_there(tmp_path) -> None:

@@ -77,6 +77,7 @@ def test_trained_checkpoint_is_read_by_evaluate(trained, dataset, tmp_path, caps
     assert meta.encoding == "frontier"
     point = meta.metrics["operating_point"]
     assert point["max_val_false_explored"] == 0.01 and 0.0 < point["val_threshold"] < 1.0
+    assert point["source_thresholds"] == {"all": point["val_threshold"]}  # a generated data set has no source column
     assert meta.metrics["val"]["false_explored_rate"] <= 0.01
     report = evaluate_termination(dataset / "val", checkpoint, tmp_path)
     n_val = sum(r["split"] == "val" for r in _rows(dataset))

@@ -26,6 +26,12 @@ START, END = "<!-- results:start -->", "<!-- results:end -->"
 DATA_START, DATA_END = "<!-- dataset:start -->", "<!-- dataset:end -->"
 
 
+def _sources(point: dict) -> str:
+    """Each source's own threshold, when the operating point was set per source."""
+    per_source = point.get("source_thresholds") or {}
+    return f" ({', '.join(f'{name}: {t:.3f}' for name, t in per_source.items())})" if per_source else ""
+
+
 def _row(name: str, m: dict) -> str:
     return (f"| {name} | {m['n']} | {m['accuracy']:.3f} | {m['precision']:.3f} | {m['recall']:.3f} | {m['f1']:.3f} | "
             f"{m['false_explored_rate']:.3f} | {m.get('roc_auc', float('nan')):.3f} |")
@@ -56,7 +62,8 @@ def results_markdown(run_dir: Path, checkpoint: Path | None) -> str:
     if point:
         lines += ["", f"Operating point (`training.operating_point`): the trained head's P(explored) ≥ {point['val_threshold']:.3f}, "
                       f"the lowest threshold at which at most {point['max_val_false_explored']:.1%} of the val not-explored maps "
-                      f"read as explored, folded into the head's bias (logit shift {point['logit_margin']:.2f}); "
+                      f"of each source{_sources(point)} read as explored, folded into the head's bias "
+                      f"(logit shift {point['logit_margin']:.2f}); "
                       "every metric here is at P(explored) ≥ 0.5 of the folded head."]
     lines += ["", "Training history (per epoch):", "", "| epoch | step | train loss | train acc | val loss | val acc |",
               "|---|---|---|---|---|---|"]

@@ -3,7 +3,9 @@
 Calling an unexplored map `explored` stops a robot early; the opposite only costs travel. Episode-balanced
 batches (``training.sampling``) also train the network under a 50/50 label prior that the maps it meets
 do not have. So training picks, on the validation split, the lowest P(explored) threshold whose
-false-explored rate there stays within a bound, and folds it into the head's bias. Every consumer
+false-explored rate there stays within a bound, and folds it into the head's bias. A validation split
+drawn from several data sets (``training.combine``) must hold the bound on each of them: the union's
+threshold would let the source with the most confident not-explored maps through. Every consumer
 then keeps deciding at P(explored) ≥ 0.5 (the ``cnn`` criterion, the saliency providers, evaluation)
 and agrees with the others.
 """
@@ -35,6 +37,27 @@ def lowest_threshold(labels: np.ndarray, scores: np.ndarray, max_false_explored:
     bound = negatives[allowed]
     above = scores[scores > bound]
     return float((bound + above.min()) / 2) if len(above) else float(bound) + 1.0
+
+
+def strictest_threshold(
+    labels: np.ndarray, scores: np.ndarray, sources: list[str], max_false_explored: float
+) -> tuple[float, dict[str, float]]:
+    """The lowest threshold that keeps every source's false-explored share within ``max_false_explored``,
+    and each source's own threshold.
+
+    That is the highest of the per-source thresholds (``lowest_threshold``). A source without maps of
+    both classes cannot set one and is left out; at least one source must have both.
+    """
+    labels, scores, groups = np.asarray(labels), np.asarray(scores, dtype=np.float64), np.asarray(sources)
+    per_source = {}
+    for source in dict.fromkeys(sources):
+        mask = groups == source
+        if len(set(labels[mask].tolist())) == 2:
+            per_source[source] = lowest_threshold(labels[mask], scores[mask], max_false_explored)
+    if not per_source:
+        raise ValueError(f"an operating point needs validation maps of both classes in at least one source, "
+                         f"sources: {sorted(set(sources))}")
+    return max(per_source.values()), per_source
 
 
 def fold_margin(model: torch.nn.Module, margin: float) -> None:
