@@ -19,6 +19,7 @@ from training.evaluate import EvaluationError, evaluate_termination
 from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.labels import LABEL_RULE_VERSION
+from training.refit import main as refit_main
 from training.train import preprocess_batch, train
 
 
@@ -182,3 +183,32 @@ def test_a_stage_continues_from_an_earlier_one_with_its_head_or_a_fresh_one(trai
     torch.save({k: v for k, v in earlier.items() if not k.startswith("classifier.")}, headless)
     with pytest.raises(ConfigError, match="pretrained_head=true but pretrained=.* has no 2-class head"):
         _train(dataset, tmp_path / "headless", f"pretrained={headless}", "pretrained_head=true")
+
+
+def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset, tmp_path, capsys):
+    _, checkpoint = trained
+    before = load_checkpoint(checkpoint).metadata.metrics["operating_point"]
+    out = tmp_path / "strict.pt"
+    assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0", "--out", str(out)]) == 0
+    assert "false_explored_rate=0.0000" in capsys.readouterr().out
+    meta = load_checkpoint(out).metadata
+    point = meta.metrics["operating_point"]
+    assert point["max_val_false_explored"] == 0.0 and point["refit_on"] == dataset.name
+    assert point["logit_margin"] >= before["logit_margin"]  # stricter than training's 1 % bound, never looser
+    assert meta.metrics["val"]["false_explored_rate"] == 0.0 and set(meta.metrics["val_by_source"]) == {"all"}
+    report = evaluate_termination(dataset / "val", out, tmp_path / "eval")
+    assert report.metrics["accuracy"] == pytest.approx(meta.metrics["val"]["accuracy"])
+    assert report.metrics["false_explored_rate"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [(["--max-val-false-explored", "1.5"], "must be in"), (["--max-val-false-explored", "0.1", "--same"], "checkpoint itself")],
+)
+def test_refit_refuses_a_bad_bound_and_overwriting_its_input(trained, dataset, tmp_path, capsys, args, match):
+    _, checkpoint = trained
+    out = checkpoint if "--same" in args else tmp_path / "out.pt"
+    assert refit_main([str(checkpoint), str(dataset), *[a for a in args if a != "--same"], "--out", str(out)]) == 2
+    assert match in capsys.readouterr().err
+    assert refit_main([str(checkpoint), str(tmp_path / "nowhere"), "--max-val-false-explored", "0.1", "--out", str(tmp_path / "o.pt")]) == 2
+    assert "no manifest.csv" in capsys.readouterr().err

@@ -1,0 +1,114 @@
+"""A trained checkpoint's operating point set again, without training: ``python -m training.refit``.
+
+``python -m training.refit CHECKPOINT DATASET --max-val-false-explored B --out OUT`` scores the ``val``
+split of ``DATASET`` with ``CHECKPOINT``, finds the lowest threshold that keeps every source's
+false-explored share within ``B`` (``training.operating_point.strictest_threshold``), folds it into the
+head on top of the one training folded, and writes ``OUT`` with the val (and test, when the data set has
+one) metrics at the new point. So a bound or a per-source rule can be tried on a checkpoint in the
+minutes an inference pass takes, not the hours of a training run. The data set must be the one the
+checkpoint was validated on (its val split holds no environment that training saw).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from explorekit.nn.model import CheckpointError, load_checkpoint, save_checkpoint
+from training.data import DatasetError, load_split, read_manifest
+from training.metrics import binary_metrics
+from training.operating_point import fold_margin, strictest_threshold
+from training.train import logits
+
+BATCH_SIZE = 16
+
+
+def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: Path, workers: int = 2) -> dict[str, Any]:
+    """Write ``checkpoint`` with its operating point set on ``dataset``'s val split to ``out``; returns the new metrics."""
+    if not 0.0 <= max_val_false_explored <= 1.0:
+        raise ValueError(f"max_val_false_explored={max_val_false_explored} must be in [0, 1]")
+    if out.resolve() == checkpoint.resolve():
+        raise ValueError(f"--out {out} is the checkpoint itself; write the refitted model beside it")
+    classifier = load_checkpoint(checkpoint)
+    meta, rows, device = classifier.metadata, read_manifest(dataset), torch.device("cpu")
+    render = meta.render or {}
+    if "margin_fraction" not in render:
+        raise ValueError(f"checkpoint {checkpoint} frames its maps by metres (render {render}), not as a data set's images are")
+
+    def split(name: str):
+        return load_split(
+            dataset,
+            rows,
+            name,
+            meta.input_size,
+            None,
+            str(render.get("interpolation", "levels")),
+            float(render["margin_fraction"]),
+            workers,
+        )
+
+    val = split("val")
+    z = logits(classifier, val.images, BATCH_SIZE, device)
+    sources = [row.get("source") or "all" for row in val.rows]
+    margin, per_source = strictest_threshold(val.labels, (z[:, 1] - z[:, 0]).numpy(), sources, max_val_false_explored)
+    fold_margin(classifier.module, margin)
+    folded = float(meta.metrics.get("operating_point", {}).get("logit_margin", 0.0))
+    metrics = dict(meta.metrics)
+    metrics["operating_point"] = {
+        "max_val_false_explored": max_val_false_explored,
+        "logit_margin": folded + margin,
+        "val_threshold": float(torch.sigmoid(torch.tensor(folded + margin))),
+        "source_thresholds": {name: float(torch.sigmoid(torch.tensor(folded + m))) for name, m in per_source.items()},
+        "refit_on": dataset.name,
+    }
+    for name, data in (("val", val), ("test", split("test"))):
+        metrics.pop(name, None)
+        metrics.pop(f"{name}_by_source", None)
+        if len(data.labels):
+            p = torch.softmax(logits(classifier, data.images, BATCH_SIZE, device), dim=1)[:, 1].numpy()
+            metrics[name] = binary_metrics(data.labels, p)
+            if name == "val":
+                metrics["val_by_source"] = {
+                    source: binary_metrics(data.labels[mask], p[mask])
+                    for source in per_source
+                    if (mask := np.array(sources) == source).any()
+                }
+    half = next(classifier.module.parameters()).dtype == torch.float16 or _stored_half(checkpoint)
+    save_checkpoint(out, classifier.module.half() if half else classifier.module, replace(meta, metrics=metrics))
+    return metrics
+
+
+def _stored_half(checkpoint: Path) -> bool:
+    state = torch.load(checkpoint, map_location="cpu", weights_only=True)["state_dict"]
+    return any(t.dtype == torch.float16 for t in state.values())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m training.refit", description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint", type=Path)
+    parser.add_argument("dataset", type=Path)
+    parser.add_argument("--max-val-false-explored", type=float, required=True)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    try:
+        metrics = refit(args.checkpoint, args.dataset, args.max_val_false_explored, args.out)
+    except (CheckpointError, DatasetError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    point, val = metrics["operating_point"], metrics["val"]
+    print(
+        f"{args.out}: P(explored) >= {point['val_threshold']:.3f} of the trained head "
+        f"(per source {', '.join(f'{k} {v:.3f}' for k, v in point['source_thresholds'].items())}); "
+        f"val n={val['n']} accuracy={val['accuracy']:.4f} false_explored_rate={val['false_explored_rate']:.4f}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
