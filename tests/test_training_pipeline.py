@@ -193,7 +193,7 @@ def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset
     assert "false_explored_rate=0.0000" in capsys.readouterr().out
     meta = load_checkpoint(out).metadata
     point = meta.metrics["operating_point"]
-    assert point["max_val_false_explored"] == 0.0 and point["refit_on"] == dataset.name
+    assert point["max_val_false_explored"] == 0.0 and point["refit_on"] == dataset.name and point["sources"] == ["all"]
     assert point["logit_margin"] >= before["logit_margin"]  # stricter than training's 1 % bound, never looser
     assert meta.metrics["val"]["false_explored_rate"] == 0.0 and set(meta.metrics["val_by_source"]) == {"all"}
     report = evaluate_termination(dataset / "val", out, tmp_path / "eval")
@@ -212,3 +212,6 @@ def test_refit_refuses_a_bad_bound_and_overwriting_its_input(trained, dataset, t
     assert match in capsys.readouterr().err
     assert refit_main([str(checkpoint), str(tmp_path / "nowhere"), "--max-val-false-explored", "0.1", "--out", str(tmp_path / "o.pt")]) == 2
     assert "no manifest.csv" in capsys.readouterr().err
+    assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0.1", "--sources", "published",
+                       "--out", str(tmp_path / "o.pt")]) == 2
+    assert "holds only ['all']" in capsys.readouterr().err

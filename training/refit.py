@@ -2,7 +2,8 @@
 
 ``python -m training.refit CHECKPOINT DATASET --max-val-false-explored B --out OUT`` scores the ``val``
 split of ``DATASET`` with ``CHECKPOINT``, finds the lowest threshold that keeps every source's
-false-explored share within ``B`` (``training.operating_point.strictest_threshold``), folds it into the
+false-explored share within ``B`` (``training.operating_point.strictest_threshold``; ``--sources`` names
+the ones that set it, e.g. only the real gmapping maps of a combined data set), folds it into the
 head on top of the one training folded, and writes ``OUT`` with the val (and test, when the data set has
 one) metrics at the new point. So a bound or a per-source rule can be tried on a checkpoint in the
 minutes an inference pass takes, not the hours of a training run. The data set must be the one the
@@ -20,68 +21,65 @@ from typing import Any
 import numpy as np
 import torch
 
-from explorekit.nn.model import CheckpointError, load_checkpoint, save_checkpoint
-from training.data import DatasetError, load_split, read_manifest
+from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, save_checkpoint
+from training.data import DatasetError, SplitData, load_split, read_manifest
 from training.metrics import binary_metrics
 from training.operating_point import fold_margin, strictest_threshold
 from training.train import logits
 
 BATCH_SIZE = 16
+CPU = torch.device("cpu")
 
 
-def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: Path, workers: int = 2) -> dict[str, Any]:
-    """Write ``checkpoint`` with its operating point set on ``dataset``'s val split to ``out``; returns the new metrics."""
+def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: Path, sources: list[str] | None = None,
+          workers: int = 2) -> dict[str, Any]:
+    """Write ``checkpoint`` with its operating point set on ``dataset``'s val split (its ``sources``, all when
+    ``None``) to ``out``; returns the new metrics, with the val metrics of every source."""
     if not 0.0 <= max_val_false_explored <= 1.0:
         raise ValueError(f"max_val_false_explored={max_val_false_explored} must be in [0, 1]")
     if out.resolve() == checkpoint.resolve():
         raise ValueError(f"--out {out} is the checkpoint itself; write the refitted model beside it")
     classifier = load_checkpoint(checkpoint)
-    meta, rows, device = classifier.metadata, read_manifest(dataset), torch.device("cpu")
+    meta, rows = classifier.metadata, read_manifest(dataset)
     render = meta.render or {}
     if "margin_fraction" not in render:
         raise ValueError(f"checkpoint {checkpoint} frames its maps by metres (render {render}), not as a data set's images are")
 
-    def split(name: str):
-        return load_split(
-            dataset,
-            rows,
-            name,
-            meta.input_size,
-            None,
-            str(render.get("interpolation", "levels")),
-            float(render["margin_fraction"]),
-            workers,
-        )
+    def split(name: str) -> SplitData:
+        return load_split(dataset, rows, name, meta.input_size, None, str(render.get("interpolation", "levels")),
+                          float(render["margin_fraction"]), workers)
 
     val = split("val")
-    z = logits(classifier, val.images, BATCH_SIZE, device)
-    sources = [row.get("source") or "all" for row in val.rows]
-    margin, per_source = strictest_threshold(val.labels, (z[:, 1] - z[:, 0]).numpy(), sources, max_val_false_explored)
+    row_sources = np.array([row.get("source") or "all" for row in val.rows])
+    chosen = np.isin(row_sources, sources) if sources else np.ones(len(row_sources), dtype=bool)
+    if not chosen.any():
+        raise ValueError(f"--sources {sources}: the val split of {dataset} holds only {sorted(set(row_sources.tolist()))}")
+    z = logits(classifier, val.images, BATCH_SIZE, CPU)
+    margin, per_source = strictest_threshold(val.labels[chosen], (z[:, 1] - z[:, 0]).numpy()[chosen],
+                                             row_sources[chosen].tolist(), max_val_false_explored)
     fold_margin(classifier.module, margin)
     folded = float(meta.metrics.get("operating_point", {}).get("logit_margin", 0.0))
-    metrics = dict(meta.metrics)
+    metrics = {k: v for k, v in meta.metrics.items() if k not in ("val", "test", "val_by_source")}
     metrics["operating_point"] = {
-        "max_val_false_explored": max_val_false_explored,
-        "logit_margin": folded + margin,
+        "max_val_false_explored": max_val_false_explored, "logit_margin": folded + margin,
         "val_threshold": float(torch.sigmoid(torch.tensor(folded + margin))),
         "source_thresholds": {name: float(torch.sigmoid(torch.tensor(folded + m))) for name, m in per_source.items()},
-        "refit_on": dataset.name,
+        "refit_on": dataset.name, "sources": sorted(per_source),
     }
-    for name, data in (("val", val), ("test", split("test"))):
-        metrics.pop(name, None)
-        metrics.pop(f"{name}_by_source", None)
-        if len(data.labels):
-            p = torch.softmax(logits(classifier, data.images, BATCH_SIZE, device), dim=1)[:, 1].numpy()
-            metrics[name] = binary_metrics(data.labels, p)
-            if name == "val":
-                metrics["val_by_source"] = {
-                    source: binary_metrics(data.labels[mask], p[mask])
-                    for source in per_source
-                    if (mask := np.array(sources) == source).any()
-                }
-    half = next(classifier.module.parameters()).dtype == torch.float16 or _stored_half(checkpoint)
+    p_val = _p_explored(classifier, val)
+    metrics["val"] = binary_metrics(val.labels, p_val)
+    metrics["val_by_source"] = {source: binary_metrics(val.labels[row_sources == source], p_val[row_sources == source])
+                                for source in dict.fromkeys(row_sources.tolist())}
+    test = split("test")
+    if len(test.labels):
+        metrics["test"] = binary_metrics(test.labels, _p_explored(classifier, test))
+    half = _stored_half(checkpoint)
     save_checkpoint(out, classifier.module.half() if half else classifier.module, replace(meta, metrics=metrics))
     return metrics
+
+
+def _p_explored(classifier: Classifier, data: SplitData) -> np.ndarray:
+    return torch.softmax(logits(classifier, data.images, BATCH_SIZE, CPU), dim=1)[:, 1].numpy()
 
 
 def _stored_half(checkpoint: Path) -> bool:
@@ -95,9 +93,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("dataset", type=Path)
     parser.add_argument("--max-val-false-explored", type=float, required=True)
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--sources", nargs="+", default=None, help="the val sources that set the threshold (default: all)")
     args = parser.parse_args(argv)
     try:
-        metrics = refit(args.checkpoint, args.dataset, args.max_val_false_explored, args.out)
+        metrics = refit(args.checkpoint, args.dataset, args.max_val_false_explored, args.out, args.sources)
     except (CheckpointError, DatasetError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
