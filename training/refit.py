@@ -21,11 +21,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, save_checkpoint
+from explorekit.nn.model import CheckpointError, load_checkpoint, save_checkpoint
 from training.data import DatasetError, SplitData, load_split, read_manifest
 from training.metrics import binary_metrics
 from training.operating_point import fold_margin, strictest_threshold
-from training.train import logits
+from training.train import logits, predict
 
 BATCH_SIZE = 16
 CPU = torch.device("cpu")
@@ -66,20 +66,16 @@ def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: P
         "source_thresholds": {name: float(torch.sigmoid(torch.tensor(folded + m))) for name, m in per_source.items()},
         "refit_on": dataset.name, "sources": sorted(per_source),
     }
-    p_val = _p_explored(classifier, val)
+    p_val = predict(classifier, val.images, BATCH_SIZE, CPU)
     metrics["val"] = binary_metrics(val.labels, p_val)
     metrics["val_by_source"] = {source: binary_metrics(val.labels[row_sources == source], p_val[row_sources == source])
                                 for source in dict.fromkeys(row_sources.tolist())}
     test = split("test")
     if len(test.labels):
-        metrics["test"] = binary_metrics(test.labels, _p_explored(classifier, test))
+        metrics["test"] = binary_metrics(test.labels, predict(classifier, test.images, BATCH_SIZE, CPU))
     half = _stored_half(checkpoint)
     save_checkpoint(out, classifier.module.half() if half else classifier.module, replace(meta, metrics=metrics))
     return metrics
-
-
-def _p_explored(classifier: Classifier, data: SplitData) -> np.ndarray:
-    return torch.softmax(logits(classifier, data.images, BATCH_SIZE, CPU), dim=1)[:, 1].numpy()
 
 
 def _stored_half(checkpoint: Path) -> bool:
