@@ -39,6 +39,11 @@ def lowest_threshold(labels: np.ndarray, scores: np.ndarray, max_false_explored:
     return float((bound + above.min()) / 2) if len(above) else float(bound) + 1.0
 
 
+def row_sources(rows: list[dict[str, str]]) -> list[str]:
+    """Each manifest row's source (``training.combine``'s ``source`` column; ``all`` for a data set without one)."""
+    return [row.get("source") or "all" for row in rows]
+
+
 def strictest_threshold(
     labels: np.ndarray, scores: np.ndarray, sources: list[str], max_false_explored: float
 ) -> tuple[float, dict[str, float]]:

@@ -24,7 +24,7 @@ import torch
 from explorekit.nn.model import CheckpointError, load_checkpoint, save_checkpoint
 from training.data import DatasetError, SplitData, load_split, read_manifest
 from training.metrics import binary_metrics
-from training.operating_point import fold_margin, strictest_threshold
+from training.operating_point import fold_margin, row_sources, strictest_threshold
 from training.train import logits, predict
 
 BATCH_SIZE = 16
@@ -50,13 +50,13 @@ def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: P
                           float(render["margin_fraction"]), workers)
 
     val = split("val")
-    row_sources = np.array([row.get("source") or "all" for row in val.rows])
-    chosen = np.isin(row_sources, sources) if sources else np.ones(len(row_sources), dtype=bool)
+    sources_of_rows = np.array(row_sources(val.rows))
+    chosen = np.isin(sources_of_rows, sources) if sources else np.ones(len(sources_of_rows), dtype=bool)
     if not chosen.any():
-        raise ValueError(f"--sources {sources}: the val split of {dataset} holds only {sorted(set(row_sources.tolist()))}")
+        raise ValueError(f"--sources {sources}: the val split of {dataset} holds only {sorted(set(sources_of_rows.tolist()))}")
     z = logits(classifier, val.images, BATCH_SIZE, CPU)
     margin, per_source = strictest_threshold(val.labels[chosen], (z[:, 1] - z[:, 0]).numpy()[chosen],
-                                             row_sources[chosen].tolist(), max_val_false_explored)
+                                             sources_of_rows[chosen].tolist(), max_val_false_explored)
     fold_margin(classifier.module, margin)
     folded = float(meta.metrics.get("operating_point", {}).get("logit_margin", 0.0))
     metrics = {k: v for k, v in meta.metrics.items() if k not in ("val", "test", "val_by_source")}
@@ -68,8 +68,8 @@ def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: P
     }
     p_val = predict(classifier, val.images, BATCH_SIZE, CPU)
     metrics["val"] = binary_metrics(val.labels, p_val)
-    metrics["val_by_source"] = {source: binary_metrics(val.labels[row_sources == source], p_val[row_sources == source])
-                                for source in dict.fromkeys(row_sources.tolist())}
+    metrics["val_by_source"] = {source: binary_metrics(val.labels[sources_of_rows == source], p_val[sources_of_rows == source])
+                                for source in dict.fromkeys(sources_of_rows.tolist())}
     test = split("test")
     if len(test.labels):
         metrics["test"] = binary_metrics(test.labels, predict(classifier, test.images, BATCH_SIZE, CPU))

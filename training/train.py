@@ -42,7 +42,7 @@ from training.data import DatasetError, SplitData, augment, generation_config, l
 from training.distill import class_activation, distillation_loss
 from training.labels import rule_from_mapping
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
-from training.operating_point import fold_margin, strictest_threshold
+from training.operating_point import fold_margin, row_sources, strictest_threshold
 from training.sampling import EpisodeBalancedSampler
 
 RESUME_FILE = "resume.pt"
@@ -447,8 +447,8 @@ def _set_operating_point(cfg: dict[str, Any], classifier: Classifier, val: Split
         raise DatasetError(f"max_val_false_explored={cfg['max_val_false_explored']} needs val maps of both classes, "
                            f"the val split has {val.counts()}; set max_val_false_explored=null to keep P(explored) ≥ 0.5")
     z = logits(classifier, val.images, int(cfg["batch_size"]), device, autocast(cfg, device))
-    sources = [row.get("source") or "all" for row in val.rows]
-    margin, per_source = strictest_threshold(val.labels, (z[:, 1] - z[:, 0]).numpy(), sources, float(cfg["max_val_false_explored"]))
+    margin, per_source = strictest_threshold(val.labels, (z[:, 1] - z[:, 0]).numpy(), row_sources(val.rows),
+                                             float(cfg["max_val_false_explored"]))
     fold_margin(classifier.module, margin)
     return {"max_val_false_explored": float(cfg["max_val_false_explored"]), "logit_margin": margin,
             "val_threshold": float(torch.sigmoid(torch.tensor(margin))),

@@ -1,8 +1,8 @@
 """A map image made by whole blocks of cells: the cheap rendering of a learned policy's observation.
 
 ``render_grid`` resizes a crop of arbitrary side to the image size (through the published 500 px
-image for ``walls``), which costs about 30 ms per decision on a 65 × 86 m floor: a third of a
-decision of the engine itself. A policy needs a map image it can read, not the termination
+image for ``walls``): 5 ms per decision on the final map of a 65 × 86 m floor, on one OpenCV
+thread of this project's 2-core CPU, against 0.8 ms here. A policy needs a map image it can read, not the termination
 classifier's exact input, so ``render_blocks`` frames the known cells as ``render_grid`` does (known box
 plus a margin in metres, centred square) but grows the square to a whole number k of cells per pixel.
 Each pixel is then the mean grey of its k × k cells (rounded, as ``cv2.INTER_AREA`` does on integer
@@ -18,7 +18,7 @@ import numpy as np
 
 from explorekit.engine.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.engine.transform import ImageTransform
-from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, RenderedMap
+from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, RenderedMap, fit_transform
 
 # Cell state (int8 read as uint8: −1 → 255) → grey level; any other value reads as unknown.
 _GREY_OF_STATE = np.full(256, UNKNOWN_GREY, dtype=np.uint8)
@@ -27,22 +27,13 @@ _GREY_OF_STATE[np.uint8(OCCUPIED)] = OCCUPIED_GREY
 
 
 def block_frame(known: OccupancyGrid, size: int, margin_m: float) -> ImageTransform:
-    """The transform of ``known``'s known box grown by ``margin_m`` into a centred square of ``size`` · k cells,
-    k the fewest whole cells per pixel that hold it (the whole grid when no cell is known)."""
-    if not (isinstance(size, (int, np.integer)) and 8 <= size <= 4096):
-        raise ValueError(f"render size={size!r} must be an integer in [8, 4096]")
-    if not (margin_m >= 0 and math.isfinite(margin_m)):
-        raise ValueError(f"render margin_m={margin_m} must be finite and >= 0")
-    rows = np.flatnonzero((known.data != UNKNOWN).any(axis=1))
-    if rows.size:
-        cols = np.flatnonzero((known.data != UNKNOWN).any(axis=0))
-        margin = int(round(margin_m / known.resolution_m))
-        r0, r1, c0, c1 = int(rows[0]) - margin, int(rows[-1]) + 1 + margin, int(cols[0]) - margin, int(cols[-1]) + 1 + margin
-    else:
-        r0, r1, c0, c1 = 0, known.shape[0], 0, known.shape[1]
-    k = max(1, math.ceil(max(r1 - r0, c1 - c0) / size))
-    side = k * size
-    return ImageTransform(float(r0 - (side - (r1 - r0)) // 2), float(c0 - (side - (c1 - c0)) // 2), 1.0 / k, (size, size))
+    """``render_grid``'s frame of ``known`` (known box grown by ``margin_m``, centred square) grown to
+    ``size`` · k cells, k the fewest whole cells per pixel that hold it."""
+    frame = fit_transform(known, size, margin_m)
+    side = round(size / frame.scale)
+    k = max(1, math.ceil(side / size))
+    grow = k * size - side
+    return ImageTransform(frame.row_offset - grow // 2, frame.col_offset - grow // 2, 1.0 / k, (size, size))
 
 
 def render_blocks(known: OccupancyGrid, size: int = 128, margin_m: float = 10.0) -> RenderedMap:
