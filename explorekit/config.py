@@ -76,9 +76,15 @@ class ClassifierSettings:
 
     ``checkpoint``: its file (``None`` → the shipped one). The plugin sections read it through
     ``${classifier.checkpoint}``, so one key selects the network for both and a decision runs it once.
+    ``recompute_fraction``: both read the map again only when more than this share of its known cells
+    changed since their last reading (0, the paper: every decision; ``explorekit.nn.recompute``).
     """
 
     checkpoint: str | None = None
+    recompute_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_range("classifier.recompute_fraction", self.recompute_fraction, low=0.0, high=1.0)
 
 
 @dataclass
@@ -185,6 +191,7 @@ def resolve(cfg: DictConfig | dict[str, Any], registry: Registry) -> RunSpec:
     check_range("beta", raw.get("beta", 0.0))
     tracking = raw.get("tracking") or {}
     check_choice("tracking.backend", tracking.get("backend", "none"), ["mlflow", "none"])
+    build_config(ClassifierSettings, raw.get("classifier") or {}, "classifier", drop=())
     map_section = dict(raw.get("map") or {})
     source_section = {k: v for k, v in map_section.items() if k not in ENGINE_MAP_KEYS}
     map_source = _select(registry, "map_source", source_section, "map", "source")

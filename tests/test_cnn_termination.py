@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 import torch
 
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
+from explorekit.engine.frontiers import Frontier
 from explorekit.engine.grid import Pose2D
 from explorekit.nn.saliency import make_saliency_map
 from explorekit.protocols import DecisionState
@@ -31,8 +33,12 @@ def known():
     return partially_known(kth_grid(), radius_m=15.0)
 
 
-def _state(known, decision: int = 0, time_s: float = 0.0, saliency=None) -> DecisionState:
-    return DecisionState(known, Pose2D(0.0, 0.0), [], time_s, 0.0, 0.5, decision, saliency)
+# A frontier is left, so these are not the last map of a run (which the criterion always reads).
+OPEN = [Frontier(0, np.array([[0, 0]]), (0, 0), 1)]
+
+
+def _state(known, decision: int = 0, time_s: float = 0.0, saliency=None, frontiers=OPEN) -> DecisionState:
+    return DecisionState(known, Pose2D(0.0, 0.0), frontiers, time_s, 0.0, 0.5, decision, saliency)
 
 
 def _criterion(checkpoint: str, **options) -> CnnTermination:
@@ -69,6 +75,30 @@ def test_every_k_repeats_the_last_verdict_in_between(checkpoints, known) -> None
     finally:
         with torch.no_grad():
             head.bias.copy_(torch.tensor([6.0, -6.0]))
+
+
+def test_the_last_map_of_a_run_is_always_read(checkpoints, known) -> None:
+    criterion = _criterion(checkpoints["explored"], every_k=10)
+    criterion.check(_state(known, 0, saliency=None))
+    criterion.last_score = None
+    assert criterion.check(_state(known, 1, time_s=7.0, frontiers=[]))
+    assert criterion.last_score is not None and criterion.first_explored_time_s == 0.0
+
+
+def test_recompute_fraction_skips_the_decisions_the_saliency_provider_skips(checkpoints) -> None:
+    """With the same classifier.recompute_fraction both gates open together: the criterion keeps
+    taking P from the provider's fresh map and never runs a pass of its own."""
+    grids = [partially_known(kth_grid(), radius_m=r) for r in (15.0, 15.2, 25.0)]
+    provider = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"], recompute_fraction=0.05))
+    criterion = _criterion(checkpoints["explored"], recompute_fraction=0.05)
+    sources = []
+    for decision, grid in enumerate(grids):
+        saliency = provider.compute(grid)
+        criterion.last_source = None
+        criterion.check(_state(grid, decision, saliency=saliency))
+        sources.append(criterion.last_source)
+    assert provider.gate.changed_fraction(grids[2]) == 0.0
+    assert sources == ["saliency", None, "saliency"]
 
 
 def test_takes_p_from_the_saliency_map_of_the_same_grid_and_weights(checkpoints, known) -> None:
@@ -115,6 +145,7 @@ def test_shares_the_cached_model_with_the_saliency_provider(checkpoints) -> None
         ({"threshold": 1.5}, r"termination\.cnn\.threshold=1\.5 is outside"),
         ({"mode": "pause"}, r"termination\.cnn\.mode='pause' must be one of 'record', 'stop'"),
         ({"every_k": 0}, r"termination\.cnn\.every_k=0 is outside"),
+        ({"recompute_fraction": -0.1}, r"termination\.cnn\.recompute_fraction=-0\.1 is outside"),
     ],
 )
 def test_bad_options_are_named(options, message) -> None:
@@ -124,4 +155,5 @@ def test_bad_options_are_named(options, message) -> None:
 
 def test_defaults_follow_the_paper() -> None:
     config = CnnTermination.Config()
-    assert (config.checkpoint, config.threshold, config.mode, config.every_k) == (None, 0.5, "record", 1)
+    assert (config.checkpoint, config.threshold, config.mode, config.every_k, config.recompute_fraction) == (
+        None, 0.5, "record", 1, 0.0)

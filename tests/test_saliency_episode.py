@@ -69,3 +69,22 @@ def test_t_bar_is_recorded_in_record_mode_and_saliency_is_reused(tmp_path, explo
     ])
     stopped = run_episode(stop, tmp_path / "stop")
     assert stopped.status == "cnn" and stopped.decisions == 0
+
+
+def test_one_recompute_fraction_paces_the_saliency_and_the_criterion(tmp_path, checkpoint):
+    cfg = compose([
+        "map=kth_50052754", "tracking=none", "strategy=nf", "beta=-2", "saliency=gradcam", f"classifier.checkpoint={checkpoint}",
+        "termination=[frontiers_exhausted,time_budget,cnn]", "classifier.recompute_fraction=0.05", "runner.overlay_every=0",
+    ])
+    assert cfg.saliency.recompute_fraction == cfg.termination.cnn.recompute_fraction == 0.05
+    result = run_episode(cfg, tmp_path)
+    assert result.status == "frontiers_exhausted" and result.final_coverage > 0.99
+    assert result.triggers["cnn"] is None and len(read_decisions(tmp_path / "decisions.jsonl")) == result.decisions
+
+
+def test_a_bad_recompute_fraction_is_named(tmp_path):
+    from explorekit.config import ConfigError
+
+    cfg = compose(["map=kth_50052754", "tracking=none", "classifier.recompute_fraction=1.5"])
+    with pytest.raises(ConfigError, match=r"classifier\.recompute_fraction=1\.5 is outside"):
+        run_episode(cfg, tmp_path)

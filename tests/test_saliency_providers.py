@@ -158,8 +158,8 @@ def test_recompute_fraction_reuses_the_map_until_enough_of_it_changed(checkpoint
     eager = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, recompute_fraction=0.05))
     lazy = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, recompute_fraction=0.9))
     first, kept = eager.compute(grids[0]), lazy.compute(grids[0])
-    assert eager.compute(grids[0]) is first and eager.changed_fraction(grids[0]) == 0.0
-    assert 0.05 < eager.changed_fraction(grids[1]) < 0.9
+    assert eager.compute(grids[0]) is first and eager.gate.changed_fraction(grids[0]) == 0.0
+    assert 0.05 < eager.gate.changed_fraction(grids[1]) < 0.9
     fresh = eager.compute(grids[1])
     assert fresh is not first and fresh.grid_digest == grid_digest(grids[1])
     assert lazy.compute(grids[1]) is kept

@@ -1,14 +1,16 @@
 # @package _global_
-# What the saliency reuse (saliency.recompute_fraction) changes, on table1's buildings: NF+S(-2) with
-# Grad-CAM recomputed at every decision (0, the paper) or only after 2% / 5% of the known map changed.
+# What pacing the classifier (classifier.recompute_fraction) changes, on table1's buildings: NF+S(-2) with
+# Grad-CAM and the cnn criterion (record) read at every decision (0, the paper) or only after more than
+# 5% / 10% of the known map changed.
 #   explorekit run -m +experiment=saliency_reuse && explorekit report --experiment saliency_reuse
 defaults:
   - override /saliency: gradcam
   - override /hydra/launcher: joblib
   - override /strategy: nf
+  - override /termination: [frontiers_exhausted, time_budget, cnn]
 
 beta: -2.0
-label: NF+S(-2) reuse>${saliency.recompute_fraction}
+label: NF+S(-2) reuse>${classifier.recompute_fraction}
 
 tracking:
   experiment: saliency_reuse
@@ -22,5 +24,5 @@ hydra:
   sweeper:
     params:
       map: kth_50052750,kth_50052748,kth_50052752
-      saliency.recompute_fraction: 0.0,0.02,0.05
+      classifier.recompute_fraction: 0.0,0.05,0.1
       seed: 0,1

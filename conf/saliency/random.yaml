@@ -4,7 +4,7 @@ checkpoint: ${classifier.checkpoint}   # set classifier.checkpoint, shared with 
 theta: 0.1
 threshold: 0.5
 every_k: 1
-recompute_fraction: 0.0   # recompute only when more than this share of known cells changed (0: every decision, the paper)
+recompute_fraction: ${classifier.recompute_fraction}   # set classifier.recompute_fraction, shared with the cnn criterion
 image_size: null
 statistics: match_gradcam
 blob_cells: null

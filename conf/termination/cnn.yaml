@@ -4,4 +4,5 @@ cnn:
   threshold: 0.5
   mode: record
   every_k: 1
+  recompute_fraction: ${classifier.recompute_fraction}   # set classifier.recompute_fraction, shared with the saliency providers
   checkpoint: ${classifier.checkpoint}   # set classifier.checkpoint, shared with the saliency providers

@@ -14,9 +14,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from explorekit.engine.grid import UNKNOWN, OccupancyGrid
+from explorekit.engine.grid import OccupancyGrid
+from explorekit.nn.recompute import RecomputeGate
 from explorekit.nn.render import DEFAULT_SIZE, RenderedMap, grid_digest
 from explorekit.nn.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import ConfigError, check_range
@@ -35,7 +34,8 @@ class ClassifierConfig:
     counts as explored and the last not-explored saliency is reused. ``every_k``: recompute on
     every k-th call only, returning the previous map in between. ``recompute_fraction``: recompute
     only when more than this fraction of the known cells changed since the last computation (0, the
-    default and the paper's semantics: every call). ``image_size``: the rendered image side
+    paper: every call; ``explorekit.nn.recompute``). Set it with ``classifier.recompute_fraction``
+    so that the ``cnn`` criterion skips the same decisions and no pass is run for it alone. ``image_size``: the rendered image side
     (``None`` → the checkpoint's input size; any other size is a ``ConfigError`` when a checkpoint is read).
     """
 
@@ -49,8 +49,7 @@ class ClassifierConfig:
     def __post_init__(self) -> None:
         check_range("saliency.theta", self.theta, low=0.0, high=1.0)
         check_range("saliency.threshold", self.threshold, low=0.0, high=1.0)
-        check_range("saliency.every_k", self.every_k, low=1, integer=True)
-        check_range("saliency.recompute_fraction", self.recompute_fraction, low=0.0, high=1.0)
+        RecomputeGate("saliency", self.every_k, self.recompute_fraction)
         if self.image_size is not None:
             check_range("saliency.image_size", self.image_size, low=32, high=4096, integer=True)
 
@@ -71,10 +70,9 @@ class ClassifierSaliencyBase:
                 f"saliency.image_size={self.image_size} differs from the input size {trained_size} of the checkpoint "
                 f"{self.classifier.path}; the classifier reads its own size: leave saliency.image_size=null"
             )
-        self._calls = 0
+        self.gate = RecomputeGate("saliency", config.every_k, config.recompute_fraction)
         self._last: SaliencyMap | None = None
         self._last_not_explored: ClassifierSaliencyMap | None = None
-        self._reference: np.ndarray | None = None
 
     def _cam(self, rendered: RenderedMap) -> CamResult:
         raise NotImplementedError
@@ -85,27 +83,12 @@ class ClassifierSaliencyBase:
         return self.classifier.render(known)
 
     def compute(self, known: OccupancyGrid) -> SaliencyMap | None:
-        """The saliency of ``known``, recomputed on every k-th call that finds the map changed enough."""
-        call, self._calls = self._calls, self._calls + 1
-        if self._last is None or (call % self.config.every_k == 0 and self._changed_enough(known)):
+        """The saliency of ``known``, recomputed when the gate finds it due (every call by default)."""
+        if self.gate.due(known):
             self._last = self._fresh(known)
-            if self.config.recompute_fraction > 0:
-                self._reference = known.data.copy()
+            self.gate.mark(known)
+        assert self._last is not None
         return self._last
-
-    def changed_fraction(self, known: OccupancyGrid) -> float:
-        """The share of known cells (then or now, whichever are more) whose state differs since the last computation.
-
-        1 when there was no computation yet, or the grid changed shape.
-        """
-        reference = self._reference
-        if reference is None or reference.shape != known.shape:
-            return 1.0
-        cells = max(int(np.count_nonzero(reference != UNKNOWN)), int(np.count_nonzero(known.data != UNKNOWN)), 1)
-        return float(np.count_nonzero(known.data != reference)) / cells
-
-    def _changed_enough(self, known: OccupancyGrid) -> bool:
-        return self.config.recompute_fraction == 0 or self.changed_fraction(known) > self.config.recompute_fraction
 
     def _fresh(self, known: OccupancyGrid) -> SaliencyMap:
         """The not-explored saliency of ``known``, or the last one once the classifier says explored."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
+from explorekit.nn.recompute import RecomputeGate
 from explorekit.nn.render import grid_digest
 from explorekit.protocols import DecisionState
 from explorekit.validation import check_choice, check_range
@@ -33,17 +34,22 @@ class CnnTermination:
         """``checkpoint``: the classifier file (``None`` → ``explorekit.nn.model.DEFAULT_CHECKPOINT``).
         ``threshold``: P(explored) at or above which the map is explored. ``mode``: ``record`` or
         ``stop``. ``every_k``: run on the first and every k-th call; other calls repeat the last verdict.
+        ``recompute_fraction``: run only when more than this share of the known cells changed since the
+        last run (0, the paper: every call). Set both with ``classifier.recompute_fraction`` so that the
+        saliency provider skips the same decisions and its pass keeps serving this criterion. The last
+        map of a run (no frontier left) is always read, so T̄ is never missed by skipping.
         """
 
         checkpoint: str | None = None
         threshold: float = 0.5
         mode: str = "record"
         every_k: int = 1
+        recompute_fraction: float = 0.0
 
         def __post_init__(self) -> None:
             check_range("termination.cnn.threshold", self.threshold, low=0.0, high=1.0)
             check_choice("termination.cnn.mode", self.mode, MODES)
-            check_range("termination.cnn.every_k", self.every_k, low=1, integer=True)
+            RecomputeGate("termination.cnn", self.every_k, self.recompute_fraction)
 
     def __init__(self, config: CnnTermination.Config) -> None:
         from explorekit.nn.model import get_classifier
@@ -54,14 +60,14 @@ class CnnTermination:
         self.last_source: str | None = None
         self.first_explored_time_s: float | None = None
         self.first_explored_decision: int | None = None
-        self._calls = 0
+        self.gate = RecomputeGate("termination.cnn", config.every_k, config.recompute_fraction)
         self._verdict = False
 
     def check(self, state: DecisionState) -> bool:
-        """True when the map of ``state`` is explored; evaluated on every ``every_k``-th call."""
-        call, self._calls = self._calls, self._calls + 1
-        if call % self.config.every_k:
+        """True when the map of ``state`` is explored; read when the gate finds it due, and on the last map."""
+        if not self.gate.due(state.known) and state.frontiers:
             return self._verdict
+        self.gate.mark(state.known)
         self.last_score, self.last_source = self._probability(state)
         self._verdict = self.last_score >= self.config.threshold
         if self._verdict and self.first_explored_time_s is None:
