@@ -6,6 +6,7 @@ on the same input: a per-beam numpy ray march (``baselines.numpy_ray_march``), t
 Dijkstra (``baselines.heap_dijkstra``) and the full-grid frontier detection and inflation that
 ``map_index.MapIndex`` replaces. The distance field also runs on the largest map, fully known (its
 worst case). Whole episodes: NF (3 seeds), and NF+S(−2) with Grad-CAM saliency
+and the cnn criterion, once as configured (``classifier.recompute_fraction``'s default) and once read
 at every decision (the largest map's profile is in ``bench_scaling``).
 """
 
@@ -127,9 +128,11 @@ def measure() -> dict[str, Any]:
             episodes.append(_episode_row(result))
         results["nf_episodes"] = episodes
         results["nf_real_time_factor_median"] = statistics.median(e["speedup"] for e in episodes)
-        cfg = compose([f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
-                       "termination=[frontiers_exhausted,time_budget,cnn]"])
-        results["nf_s_minus2_gradcam"] = _episode_row(run_episode(cfg, Path(tmp) / "nf_s_minus2"))
+        learned = [f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
+                   "termination=[frontiers_exhausted,time_budget,cnn]"]
+        results["nf_s_minus2_gradcam"] = _episode_row(run_episode(compose(learned), Path(tmp) / "nf_s_minus2"))
+        every = compose([*learned, "classifier.recompute_fraction=0"])
+        results["nf_s_minus2_gradcam_every_decision"] = _episode_row(run_episode(every, Path(tmp) / "nf_s_minus2_every"))
     return results
 
 
@@ -153,7 +156,8 @@ def largest_known_map() -> dict[str, Any]:
 
 def _episode_row(result: Any) -> dict[str, Any]:
     learned = result.timings_s.get("saliency", 0.0) + result.timings_s.get("termination", 0.0)
-    return {"seed": result.seed, "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
+    return {"seed": result.seed, "recompute_fraction": result.config["classifier"]["recompute_fraction"],
+            "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_time_s,
             "speedup": result.sim_time_s / result.wall_time_s, "decisions": result.decisions,
             "status": result.status, "timings_s": result.timings_s, "peak_rss_mb": result.peak_rss_mb,
             "learned_share": learned / result.wall_time_s}

@@ -35,14 +35,18 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             ("NF episode on kth_50052750, simulated s per wall s (median of 3 seeds, 1 core)",
              f"{engine['nf_real_time_factor_median']:.0f}×", "≥ 1000×"),
         ]
-        if "nf_s_minus2_gradcam" in engine:
-            episode = engine["nf_s_minus2_gradcam"]
-            out.append(("NF+S(−2) episode on kth_50052750, Grad-CAM and the cnn criterion (record) at every decision (shipped checkpoint)",
+        for key, how in (("nf_s_minus2_gradcam", "as configured"), ("nf_s_minus2_gradcam_every_decision", "at every decision")):
+            if key not in engine:
+                continue
+            episode = engine[key]
+            pace = episode.get("recompute_fraction", 0.0)
+            read = f"read when > {pace:g} of the map changed" if pace else "read at every decision"
+            out.append((f"NF+S(−2) episode on kth_50052750, Grad-CAM and the cnn criterion (record), {how}: {read} (shipped checkpoint)",
                         f"{episode['speedup']:.0f}×", "≥ 100×"))
             if "learned_share" in episode:
                 out.append(("the learned parts' share of that episode's wall time (saliency + termination)",
                             f"{episode['learned_share']:.0%} ({episode['decisions']} decisions, peak RSS {episode['peak_rss_mb']:.0f} MB)",
-                            "≤ 50 %, ≤ 1.5 GB"))
+                            "≤ 50 %, ≤ 1.5 GB" if key == "nf_s_minus2_gradcam" else "(for comparison)"))
         out.append(("one 360-beam 10 m ray cast", f"{engine['raycast_360_ms']:.3f} ms", "≤ 0.3 ms"))
         if "raycast_360_numpy_reference_ms" in engine:
             out.append(("the same cast, per-beam numpy ray march (reference)", f"{engine['raycast_360_numpy_reference_ms']:.2f} ms",
@@ -139,7 +143,10 @@ def profiles(report: dict[str, Any]) -> str:
     if engine.get("nf_episodes"):
         lines += profile("NF, kth_50052750, seed 0", engine["nf_episodes"][0])
     if engine.get("nf_s_minus2_gradcam"):
-        lines += profile("NF+S(−2), Grad-CAM at every decision, kth_50052750, seed 0", engine["nf_s_minus2_gradcam"])
+        lines += profile("NF+S(−2), Grad-CAM and the cnn criterion as configured, kth_50052750, seed 0", engine["nf_s_minus2_gradcam"])
+    if engine.get("nf_s_minus2_gradcam_every_decision"):
+        lines += profile("NF+S(−2), Grad-CAM and the cnn criterion at every decision, kth_50052750, seed 0",
+                         engine["nf_s_minus2_gradcam_every_decision"])
     scaling = report.get("bench_scaling")
     if scaling:
         largest = max(scaling["episodes"], key=lambda m: m["reachable_cells"])

@@ -15,8 +15,9 @@ seed: 0
 # per decision); null: the shipped checkpoint explorekit/data/termination_b1.pt.
 classifier:
   checkpoint: null
-  # Both read the map again only when more than this share of its known cells changed (0: every decision, the paper).
-  recompute_fraction: 0.0
+  # Both read the map again only when more than this share of its known cells changed (0: every decision,
+  # the paper); the cnn criterion also reads it every termination.cnn.every_s simulated seconds.
+  recompute_fraction: 0.1
 # Weight of the saliency term beta * S(f); negative values avoid salient frontiers.
 beta: 0.0
 

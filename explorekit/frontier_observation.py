@@ -6,8 +6,8 @@ An observation holds
 - ``map``: the known grid rendered as a grey image (uint8, 1 × S × S; 128 px, 10 m margin around the
   known cells). By default each pixel is a whole block of cells with its walls kept black
   (``explorekit.nn.block_render``, 0.8 ms on a 65 × 86 m floor); ``interpolation`` set to one of
-  ``explorekit.nn.render``'s gives the termination classifier's own input instead, at about six times
-  the cost. ``include_map=False`` leaves it out for policies that read the features alone;
+  ``explorekit.nn.render``'s draws it that way instead (``walls``: the published 500 px image shrunk
+  with its walls kept), at about six times the cost. ``include_map=False`` leaves it out for policies that read the features alone;
 - ``frontiers``: one row per candidate slot, ``FEATURES`` = (IG in m², path distance in m, S(f),
   frontier length in m), zeros in empty slots;
 - ``mask`` (``info["action_mask"]`` in the environment): 1 where a slot holds a frontier;

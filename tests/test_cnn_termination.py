@@ -85,6 +85,26 @@ def test_the_last_map_of_a_run_is_always_read(checkpoints, known) -> None:
     assert criterion.last_score is not None and criterion.first_explored_time_s == 0.0
 
 
+def test_every_s_bounds_how_long_a_verdict_stands(checkpoints, known) -> None:
+    criterion = _criterion(checkpoints["not_explored"], every_k=1000, every_s=50.0)
+    sources = []
+    for time_s in (0.0, 30.0, 60.0, 90.0, 115.0):
+        criterion.last_source = None
+        criterion.check(_state(known, time_s=time_s))
+        sources.append(criterion.last_source)
+    assert sources == ["network", None, "network", None, "network"]
+
+
+def test_a_fresh_saliency_map_is_read_even_when_the_gate_is_closed(checkpoints, known) -> None:
+    provider = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"]))
+    criterion = _criterion(checkpoints["explored"], every_k=1000)
+    criterion.check(_state(known))
+    other = partially_known(kth_grid(), radius_m=25.0)
+    criterion.last_source = None
+    assert criterion.check(_state(other, 1, saliency=provider.compute(other)))
+    assert criterion.last_source == "saliency"
+
+
 def test_recompute_fraction_skips_the_decisions_the_saliency_provider_skips(checkpoints) -> None:
     """With the same classifier.recompute_fraction both gates open together: the criterion keeps
     taking P from the provider's fresh map and never runs a pass of its own."""
@@ -108,14 +128,14 @@ def test_takes_p_from_the_saliency_map_of_the_same_grid_and_weights(checkpoints,
     assert criterion.check(_state(known, saliency=saliency))
     assert criterion.last_source == "saliency" and criterion.last_score == saliency.p_explored
 
-    # The criterion's own pass runs the eager network, the saliency's the frozen TorchScript copy
-    # (explorekit.nn.frozen_features): the two agree to float rounding, not bit for bit.
+    # The criterion's own pass runs the same frozen TorchScript copy as the saliency's fast path
+    # (explorekit.nn.frozen_features); the eager network agrees with both to float rounding.
     own = _criterion(checkpoints["explored"])
     own.check(_state(known))
     assert own.last_source == "network"
-    assert own.last_score == pytest.approx(saliency.p_explored, abs=2e-5)
+    assert own.last_score == pytest.approx(saliency.p_explored, abs=1e-9)
     eager = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoints["explored"], torchscript=False)).compute(known)
-    assert own.last_score == pytest.approx(eager.p_explored, abs=1e-6)
+    assert own.last_score == pytest.approx(eager.p_explored, abs=2e-5)
 
 
 def test_runs_the_network_when_the_saliency_does_not_describe_this_map(checkpoints, known) -> None:
@@ -146,6 +166,7 @@ def test_shares_the_cached_model_with_the_saliency_provider(checkpoints) -> None
         ({"mode": "pause"}, r"termination\.cnn\.mode='pause' must be one of 'record', 'stop'"),
         ({"every_k": 0}, r"termination\.cnn\.every_k=0 is outside"),
         ({"recompute_fraction": -0.1}, r"termination\.cnn\.recompute_fraction=-0\.1 is outside"),
+        ({"every_s": -5.0}, r"termination\.cnn\.every_s=-5\.0 is outside"),
     ],
 )
 def test_bad_options_are_named(options, message) -> None:
@@ -155,5 +176,5 @@ def test_bad_options_are_named(options, message) -> None:
 
 def test_defaults_follow_the_paper() -> None:
     config = CnnTermination.Config()
-    assert (config.checkpoint, config.threshold, config.mode, config.every_k, config.recompute_fraction) == (
-        None, 0.5, "record", 1, 0.0)
+    assert (config.checkpoint, config.threshold, config.mode, config.every_k, config.recompute_fraction, config.every_s) == (
+        None, 0.5, "record", 1, 0.0, None)

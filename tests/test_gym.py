@@ -17,7 +17,7 @@ from gymnasium.utils.env_checker import check_env
 from explorekit.config import compose
 from explorekit.gym import ENV_ID, FrontierExplorationEnv
 from explorekit.nn.block_render import render_blocks
-from explorekit.nn.model import get_classifier
+from explorekit.nn.render import render_grid
 from explorekit.policy_file import PolicyFileError, load_policy
 from explorekit.runner import INPUT_ERRORS, run_episode
 from explorekit.testing import check_strategy
@@ -59,8 +59,8 @@ def test_check_env_passes_on_every_map_source(source):
         known = env.unwrapped.view.observation.known
         assert np.array_equal(obs["map"][0], render_blocks(known, 128, 10.0).image), "the map is the block rendering by default"
         as_classifier = FrontierExplorationEnv(SOURCES[source], interpolation="walls")
-        classifier_input = get_classifier().render(known).image
-        assert np.array_equal(as_classifier.reset(seed=0)[0]["map"][0], classifier_input), "walls: the shipped classifier's input"
+        walls = render_grid(known, 128, margin_m=10.0, interpolation="walls").image
+        assert np.array_equal(as_classifier.reset(seed=0)[0]["map"][0], walls), "walls: explorekit.nn.render's drawing"
     assert info["action_mask"].sum() == len(info["frontier_ids"]) > 0
     assert np.all(obs["frontiers"][info["action_mask"] == 0] == 0)
     distances = obs["frontiers"][info["action_mask"] == 1, 1]

@@ -126,6 +126,23 @@ def fast_gradcam(
     return _result(normalise_like_library(cam, tuple(input_tensor.shape[-2:])), logits)
 
 
+def frozen_p_explored(classifier: Classifier, input_tensor: torch.Tensor) -> float:
+    """P(explored) from the same frozen forward pass as ``fast_gradcam`` (the eager network where that path does not apply).
+
+    The ``cnn`` criterion's own reading of a map: it then agrees with the P(explored) that a Grad-CAM
+    saliency map of the same map carries, and costs what one CAM pass does.
+    """
+    model = classifier.module
+    if fast_path_problem(model, model.features[-1]):
+        with torch.inference_mode():
+            logits = model(input_tensor)
+    else:
+        features = frozen_features(classifier, input_tensor)
+        with torch.inference_mode():
+            logits = model.classifier(torch.flatten(model.avgpool(features(input_tensor)), 1))
+    return float(torch.softmax(logits.double(), dim=1)[0, EXPLORED])
+
+
 def library_cam(
     classifier: Classifier,
     input_tensor: torch.Tensor,
