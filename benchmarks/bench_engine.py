@@ -7,7 +7,8 @@ Dijkstra (``baselines.heap_dijkstra``) and the full-grid frontier detection and 
 ``map_index.MapIndex`` replaces. The distance field also runs on the largest map, fully known (its
 worst case). Whole episodes: NF (3 seeds), and NF+S(−2) with Grad-CAM saliency
 and the cnn criterion, once as configured (``classifier.recompute_fraction``'s default) and once read
-at every decision (the largest map's profile is in ``bench_scaling``).
+at every decision, after the classifier's frozen copy is built (the largest map's profile is in
+``bench_scaling``).
 """
 
 from __future__ import annotations
@@ -128,6 +129,7 @@ def measure() -> dict[str, Any]:
             episodes.append(_episode_row(result))
         results["nf_episodes"] = episodes
         results["nf_real_time_factor_median"] = statistics.median(e["speedup"] for e in episodes)
+        warm_classifier()
         learned = [f"map={MAP}", "tracking=none", "runner.progress=false", "+variant=nf_sm2", "saliency=gradcam",
                    "termination=[frontiers_exhausted,time_budget,cnn]"]
         results["nf_s_minus2_gradcam"] = _episode_row(run_episode(compose(learned), Path(tmp) / "nf_s_minus2"))
@@ -152,6 +154,17 @@ def largest_known_map() -> dict[str, Any]:
         "distance_field_largest_known_ms": median_ms(lambda: distance_field(passable, cell, 0.1), 10),
         "distance_field_largest_heap_ms": median_ms(lambda: heap_dijkstra(passable, *cell), 3),
     }
+
+
+def warm_classifier() -> None:
+    """Build the shipped classifier and its frozen copy (3–4 s, once per process), as a sweep worker has
+    by its second episode, so that the NF+S(−2) episodes time the decisions alone."""
+    from explorekit.nn.cam import fast_gradcam
+    from explorekit.nn.model import get_classifier
+
+    classifier = get_classifier(None)
+    blank = np.full((classifier.input_size, classifier.input_size), 205, dtype=np.uint8)
+    fast_gradcam(classifier, classifier.preprocess(blank))
 
 
 def _episode_row(result: Any) -> dict[str, Any]:

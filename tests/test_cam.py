@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from cnn_fixtures import kth_grid, make_checkpoint, partially_known
-from explorekit.nn.cam import CamError, fast_gradcam, fast_path_problem, library_cam, resolve_layer
+from explorekit.nn.cam import CamError, fast_gradcam, fast_path_problem, frozen_p_explored, library_cam, resolve_layer
 from explorekit.nn.frozen_features import frozen_features
 from explorekit.nn.model import load_checkpoint
 from explorekit.nn.render import render_grid
@@ -87,6 +87,19 @@ def test_fast_path_refuses_where_it_is_not_exact(classifier, map_input) -> None:
     assert "not (dropout →) linear" in fast_path_problem(with_hidden_layer, with_hidden_layer.features[-1])
     with pytest.raises(CamError, match="not exact"):
         fast_gradcam(type(classifier)(with_hidden_layer.eval(), classifier.metadata, "x"), map_input)
+
+
+def test_frozen_p_explored_is_the_fast_paths_and_falls_back_to_the_eager_network(classifier, map_input) -> None:
+    assert frozen_p_explored(classifier, map_input) == pytest.approx(fast_gradcam(classifier, map_input).p_explored, abs=1e-12)
+    with torch.inference_mode():
+        eager = float(torch.softmax(classifier.module(map_input), dim=1)[0, 1])
+    assert frozen_p_explored(classifier, map_input) == pytest.approx(eager, abs=2e-5)
+    with_hidden_layer = copy.deepcopy(classifier.module)
+    with_hidden_layer.classifier = torch.nn.Sequential(torch.nn.Linear(1280, 16), torch.nn.ReLU(), torch.nn.Linear(16, 2))
+    other = type(classifier)(with_hidden_layer.eval(), classifier.metadata, "x")
+    with torch.inference_mode():
+        expected = float(torch.softmax(with_hidden_layer(map_input).double(), dim=1)[0, 1])
+    assert frozen_p_explored(other, map_input) == expected
 
 
 def test_unknown_layers_and_methods_are_named(classifier, map_input) -> None:
