@@ -1,6 +1,6 @@
 # @package _global_
 # Table I's NF+S(-2) and IG+S(2) with the other saliency providers (Grad-CAM++, the random baseline) on
-# table1's three buildings, 5 seeds: 3 x 4 x 5 = 60 episodes, logged to the table1 experiment so that
+# table1's five buildings, 5 seeds: 5 x 4 x 5 = 100 episodes, logged to the table1 experiment so that
 # its report holds them as rows of their own and draws the S(f) distribution per provider.
 #   explorekit run -m +experiment=table1 && explorekit run -m +experiment=table1_providers
 #   explorekit report --experiment table1
@@ -22,6 +22,6 @@ hydra:
     n_jobs: 2
   sweeper:
     params:
-      map: kth_50052750,kth_50052748,kth_50052752
+      map: kth_50052750,kth_50052748,kth_50052752,kth_50052751,kth_50052754
       +variant: nf_sm2_gradcam_pp,nf_sm2_random,ig_s2_gradcam_pp,ig_s2_random
       seed: 0,1,2,3,4
