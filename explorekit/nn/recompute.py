@@ -15,6 +15,12 @@ from explorekit.engine.grid import UNKNOWN, OccupancyGrid
 from explorekit.validation import check_range
 
 
+def check_pacing(who: str, every_k: int, fraction: float) -> None:
+    """A named ``ConfigError`` for an ``every_k`` below 1 or a ``recompute_fraction`` outside [0, 1]."""
+    check_range(f"{who}.every_k", every_k, low=1, integer=True)
+    check_range(f"{who}.recompute_fraction", fraction, low=0.0, high=1.0)
+
+
 class RecomputeGate:
     """Opens on the first call, then on every ``every_k``-th call that finds more than ``fraction`` of the map changed.
 
@@ -22,8 +28,7 @@ class RecomputeGate:
     """
 
     def __init__(self, who: str, every_k: int = 1, fraction: float = 0.0) -> None:
-        check_range(f"{who}.every_k", every_k, low=1, integer=True)
-        check_range(f"{who}.recompute_fraction", fraction, low=0.0, high=1.0)
+        check_pacing(who, every_k, fraction)
         self.every_k = every_k
         self.fraction = fraction
         self._calls = 0

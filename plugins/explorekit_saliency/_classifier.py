@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from explorekit.engine.grid import OccupancyGrid
-from explorekit.nn.recompute import RecomputeGate
+from explorekit.nn.recompute import RecomputeGate, check_pacing
 from explorekit.nn.render import DEFAULT_SIZE, RenderedMap, grid_digest
 from explorekit.nn.saliency import SaliencyMap, make_saliency_map
 from explorekit.validation import ConfigError, check_range
@@ -35,8 +35,9 @@ class ClassifierConfig:
     every k-th call only, returning the previous map in between. ``recompute_fraction``: recompute
     only when more than this fraction of the known cells changed since the last computation (0, the
     paper: every call; ``explorekit.nn.recompute``). Set it with ``classifier.recompute_fraction``
-    so that the ``cnn`` criterion skips the same decisions and no pass is run for it alone. ``image_size``: the rendered image side
-    (``None`` → the checkpoint's input size; any other size is a ``ConfigError`` when a checkpoint is read).
+    so that the ``cnn`` criterion skips the same decisions and no pass is run for it alone.
+    ``image_size``: the rendered image side (``None`` → the checkpoint's input size; any other size is
+    a ``ConfigError`` when a checkpoint is read).
     """
 
     checkpoint: str | None = None
@@ -49,7 +50,7 @@ class ClassifierConfig:
     def __post_init__(self) -> None:
         check_range("saliency.theta", self.theta, low=0.0, high=1.0)
         check_range("saliency.threshold", self.threshold, low=0.0, high=1.0)
-        RecomputeGate("saliency", self.every_k, self.recompute_fraction)
+        check_pacing("saliency", self.every_k, self.recompute_fraction)
         if self.image_size is not None:
             check_range("saliency.image_size", self.image_size, low=32, high=4096, integer=True)
 

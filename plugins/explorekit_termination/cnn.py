@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
-from explorekit.nn.recompute import RecomputeGate
+from explorekit.nn.recompute import RecomputeGate, check_pacing
 from explorekit.nn.render import grid_digest
 from explorekit.protocols import DecisionState
 from explorekit.validation import check_choice, check_range
@@ -54,7 +54,7 @@ class CnnTermination:
         def __post_init__(self) -> None:
             check_range("termination.cnn.threshold", self.threshold, low=0.0, high=1.0)
             check_choice("termination.cnn.mode", self.mode, MODES)
-            RecomputeGate("termination.cnn", self.every_k, self.recompute_fraction)
+            check_pacing("termination.cnn", self.every_k, self.recompute_fraction)
             if self.every_s is not None:
                 check_range("termination.cnn.every_s", self.every_s, low=0.0)
 
