@@ -70,6 +70,7 @@ class CnnTermination:
         self.gate = RecomputeGate("termination.cnn", config.every_k, config.recompute_fraction)
         self._verdict = False
         self._last_read_s: float | None = None
+        self._seen_saliency: object | None = None
 
     def check(self, state: DecisionState) -> bool:
         """True when the map of ``state`` is explored.
@@ -103,10 +104,18 @@ class CnnTermination:
         return every_s is not None and last is not None and time_s - last >= every_s
 
     def _shared_probability(self, state: DecisionState) -> float | None:
-        """P(explored) of this very map from the decision's saliency map, when it carries one from these weights."""
+        """P(explored) of this very map from the decision's saliency map, when it carries one from these weights.
+
+        A provider that skipped its pass hands back the map object of an earlier decision; that one was
+        weighed then, so only a new object is hashed against the grid (a full-grid digest per decision
+        would cost 1–5 ms on the bundled maps).
+        """
         from explorekit.nn.cam import ClassifierSaliencyMap
 
         saliency = state.saliency
+        if saliency is self._seen_saliency:
+            return None
+        self._seen_saliency = saliency
         if (
             isinstance(saliency, ClassifierSaliencyMap)
             and saliency.p_explored is not None
