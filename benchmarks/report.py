@@ -35,13 +35,14 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             ("NF episode on kth_50052750, simulated s per wall s (median of 3 seeds, 1 core)",
              f"{engine['nf_real_time_factor_median']:.0f}×", "≥ 1000×"),
         ]
-        for key, how in (("nf_s_minus2_gradcam", "as configured"), ("nf_s_minus2_gradcam_every_decision", "at every decision")):
+        for key in ("nf_s_minus2_gradcam", "nf_s_minus2_gradcam_every_decision"):
             if key not in engine:
                 continue
             episode = engine[key]
             pace = episode.get("recompute_fraction", 0.0)
-            read = f"read when > {pace:g} of the map changed" if pace else "read at every decision"
-            out.append((f"NF+S(−2) episode on kth_50052750, Grad-CAM and the cnn criterion (record), {how}: {read} (shipped checkpoint)",
+            read = (f"as configured: read when > {pace:g} of the map changed or termination.cnn.every_s passed" if pace
+                    else "read at every decision")
+            out.append((f"NF+S(−2) episode on kth_50052750, Grad-CAM and the cnn criterion (record), {read} (shipped checkpoint)",
                         f"{episode['speedup']:.0f}×", "≥ 100×"))
             if "learned_share" in episode:
                 out.append(("the learned parts' share of that episode's wall time (saliency + termination)",
