@@ -59,11 +59,18 @@ def wait_for(condition, sweep: subprocess.Popen, what: str):
     raise AssertionError(f"{what} did not happen (sweep rc {sweep.poll()})")
 
 
+def running_with_params(uri: str) -> dict | None:
+    """The RUNNING runs by job number once job 1's is among them with its params logged (the run is created
+    before its params are written, so a poll can fall between the two)."""
+    running = {r.data.tags["job_num"]: r for r in runs(uri) if r.info.status == "RUNNING"}
+    job_one = running.get("1")
+    return running if job_one is not None and "map.seed" in job_one.data.params else None
+
+
 def cancel_job_one_mid_run(sweep: subprocess.Popen, uri: str, sweep_dir: Path) -> dict:
     """Wait until job 1's MLflow run is RUNNING (noting what MLflow shows) and its log says it passed 25 %
     coverage, then ``scancel`` it."""
-    running = wait_for(lambda: {r.data.tags["job_num"]: r for r in runs(uri) if r.info.status == "RUNNING"}.get("1") and
-                       {r.data.tags["job_num"]: r for r in runs(uri) if r.info.status == "RUNNING"}, sweep, "job 1 RUNNING in MLflow")
+    running = wait_for(lambda: running_with_params(uri), sweep, "job 1 RUNNING in MLflow with its params")
     log = wait_for(lambda: next((p for p in sweep_dir.glob(".submitit/*_1/*_log.out") if "coverage 25%" in p.read_text()), None),
                    sweep, "job 1 passing 25 % coverage")
     victim = log.parent.name
