@@ -21,6 +21,7 @@ from typing import Any, TypeVar
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from explorekit.experiments.job_signals import REASON as SIGTERM_REASON
 from explorekit.hookspecs import hookimpl
 from explorekit.results import CURVE_FILE, RESULT_FILE, RunResult, read_curve
 
@@ -185,9 +186,18 @@ def log_run_folder(run_dir: Path | str, uri: str, experiment: str, tags: dict[st
     with_retries(lambda: client.log_batch(run_id, tags=[RunTag("explorekit.status", summary["status"]),
                                                         RunTag("status", summary["status"])]))
     _log_artifacts(client, run_id, run_dir)
-    with_retries(lambda: client.set_terminated(run_id, status="FAILED" if summary["status"] == "failed" else "FINISHED",
-                                               end_time=end_ms))
+    with_retries(lambda: client.set_terminated(run_id, status=terminal_status(summary), end_time=end_ms))
     return run_id
+
+
+def terminal_status(summary: dict[str, Any]) -> str:
+    """MLflow's end status for a run record: ``KILLED`` for a run the scheduler ended (the job's own record
+    of its SIGTERM, or the sweep's record of a killed job), ``FAILED`` for another failure, else ``FINISHED``.
+
+    The dying job and the sweep that saw it killed both log its run, in either order; they must agree."""
+    if summary["status"] != "failed":
+        return "FINISHED"
+    return "KILLED" if "scheduler_state" in summary or summary.get("reason") == SIGTERM_REASON else "FAILED"
 
 
 def _log_artifacts(client: Any, run_id: str, run_dir: Path) -> None:
