@@ -3,7 +3,9 @@
 import csv
 from pathlib import Path
 
+import cv2
 import numpy as np
+import pytest
 
 from explorekit.nn.render import frame_map_image, read_map_image
 from training.artefacts import draw_artefacts
@@ -69,6 +71,24 @@ def test_artefacts_speck_the_free_space_and_ray_into_the_unknown_without_breakin
     assert any(np.count_nonzero((image == 254) & (out == 205)) > 100 for out in drawn)
     assert any(np.count_nonzero((image == 205) & (out == 254)) > 10 for out in drawn)
     assert np.array_equal(draw_artefacts(image, np.random.default_rng(3)), drawn[0])
+
+
+def test_ray_fans_reach_far_into_the_unknown_and_open_only_a_few_windows():
+    image = _published_map()
+    known = (image != 205).astype(np.uint8)
+    distance = cv2.distanceTransform(1 - known, cv2.DIST_L2, 3)
+    reach = []
+    for seed in range(20):
+        out = draw_artefacts(image, np.random.default_rng(seed), rays="fans")
+        assert set(np.unique(out)) <= {0, 205, 254}
+        assert np.count_nonzero((image == 0) & (out != 0)) <= 0.01 * np.count_nonzero(image == 0)  # a few windows
+        ray = (image == 205) & (out == 254)
+        reach.append(float(distance[ray].max()) if ray.any() else 0.0)
+    single = [draw_artefacts(image, np.random.default_rng(seed)) for seed in range(20)]
+    single_reach = [float(distance[(image == 205) & (out == 254)].max(initial=0.0)) for out in single]
+    assert max(reach) > 0.1 * image.shape[0] and np.median(reach) > np.median(single_reach)
+    with pytest.raises(ValueError, match="rays='beams'"):
+        draw_artefacts(image, np.random.default_rng(0), rays="beams")
 
 
 def test_augment_draws_artefacts_on_the_given_share_of_images():

@@ -13,6 +13,7 @@ import torch
 
 from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
+from training.combine import combine
 from training.conf_io import load_config
 from training.data import DatasetError
 from training.evaluate import EvaluationError, evaluate_termination
@@ -146,6 +147,8 @@ def test_gpu_options_are_checked_on_a_cpu(dataset, tmp_path):
         _train(dataset, tmp_path / "bf16", "amp=bf16", "device=cpu")
     with pytest.raises(ConfigError, match="max_minutes"):
         _train(dataset, tmp_path / "zero", "max_minutes=0")
+    with pytest.raises(ConfigError, match="artefact_rays"):
+        _train(dataset, tmp_path / "rays", "artefact_rays=beams")
 
 
 def test_batched_preprocessing_equals_the_classifier_s_own(trained, dataset):
@@ -183,6 +186,23 @@ def test_a_stage_continues_from_an_earlier_one_with_its_head_or_a_fresh_one(trai
     torch.save({k: v for k, v in earlier.items() if not k.startswith("classifier.")}, headless)
     with pytest.raises(ConfigError, match="pretrained_head=true but pretrained=.* has no 2-class head"):
         _train(dataset, tmp_path / "headless", f"pretrained={headless}", "pretrained_head=true")
+
+
+def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):
+    other = tmp_path / "other"
+    shutil.copytree(dataset, other)
+    rows = [r for r in _rows(other) if r["split"] == "train" or r["label"] == "not-explored"]
+    with (other / "manifest.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    combine(tmp_path / "mixed", [dataset, other])
+    run = (tmp_path / "mixed", tmp_path / "run", "max_val_images=null")
+    record = load_checkpoint(_train(*run, "select_sources=[other]")).metadata.metrics["history"][0]
+    assert {k for k in record if k.startswith("val_loss_")} == {f"val_loss_{dataset.name}", "val_loss_other"}
+    assert record["val_loss"] == record["val_loss_other"] != record[f"val_loss_{dataset.name}"]
+    with pytest.raises(ConfigError, match=rf"select_sources=\['elsewhere'\].*the sources \['{dataset.name}', 'other'\]"):
+        _train(tmp_path / "mixed", tmp_path / "bad", "select_sources=[elsewhere]")
 
 
 def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset, tmp_path, capsys):

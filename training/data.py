@@ -96,7 +96,8 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
             zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False, levels: bool = False,
-            heat: np.ndarray | None = None, artefact_probability: float = 0.0) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+            heat: np.ndarray | None = None, artefact_probability: float = 0.0,
+            artefact_rays: str = "single") -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
 
     With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
@@ -106,7 +107,7 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
     ``levels`` the shrunk image is snapped back to the three grey levels, like the model inputs.
     ``heat`` (aligned with ``images``) gets the same turns, flips and zoom and is returned beside them;
     the random draws do not depend on it. With ``artefact_probability`` the image then gets the specks
-    and free rays of a real SLAM map (``training.artefacts``); its heat is left as it is.
+    and free rays (style ``artefact_rays``) of a real SLAM map (``training.artefacts``); its heat is left as it is.
     """
     out = np.empty_like(images)
     heat_out = None if heat is None else np.empty_like(heat)
@@ -130,7 +131,7 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
                 zoomed.append(heat_canvas)
             layers = zoomed
         if artefact_probability > 0 and rng.random() < artefact_probability:
-            layers[0] = draw_artefacts(np.ascontiguousarray(layers[0]), rng)
+            layers[0] = draw_artefacts(np.ascontiguousarray(layers[0]), rng, artefact_rays)
         out[i] = layers[0]
         if heat_out is not None:
             heat_out[i] = layers[1]

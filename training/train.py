@@ -2,7 +2,8 @@
 
 ``python -m training.train [overrides]`` (config ``training/conf/train.yaml``). Adam, class-weighted
 cross entropy or episode-balanced batches (``training.sampling``), 90° rotation, flip and zoom-out
-augmentation, early stopping on validation loss. A resume state is saved every ``save_every_steps`` steps and
+augmentation, early stopping on validation loss (of every val map, or of the val sources named in
+``select_sources``). A resume state is saved every ``save_every_steps`` steps and
 after every epoch in ``output_dir``; rerunning the same command continues from it and reaches the same step
 count as an uninterrupted run. The best validation model is written as an ``explorekit.nn.model`` checkpoint
 with the label-rule version, the training-data summary and the validation and test (held-out buildings) metrics. MLflow receives the
@@ -37,6 +38,7 @@ from explorekit.nn.model import (
     save_checkpoint,
 )
 from explorekit.validation import ConfigError, check_choice, check_range
+from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
 from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
 from training.distill import class_activation, distillation_loss
@@ -71,6 +73,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
+    check_choice("artefact_rays", cfg["artefact_rays"], RAY_STYLES)
     check_choice("downscale", cfg["downscale"], ("area", "walls", "levels"))
     check_choice("output_stride", cfg["output_stride"], OUTPUT_STRIDES)
     check_range("margin_fraction", cfg["margin_fraction"], low=0.0, high=10.0)
@@ -145,12 +148,33 @@ def predict(classifier: Classifier, images: np.ndarray, batch_size: int, device:
     return torch.softmax(logits(classifier, images, batch_size, device, cast), dim=1)[:, 1].numpy()
 
 
-def _loss_and_accuracy(classifier: Classifier, split: SplitData, batch_size: int, device: torch.device,
-                       criterion: torch.nn.Module, cast: Any) -> tuple[float, float, np.ndarray]:
-    p = predict(classifier, split.images, batch_size, device, cast)
+def _loss(p: np.ndarray, labels: np.ndarray, criterion: torch.nn.Module, device: torch.device) -> float:
+    """``criterion`` of the predicted P(explored) ``p`` against ``labels``."""
     probs = torch.from_numpy(np.stack([1 - p, p], axis=1)).clamp_min(1e-7)
-    loss = float(criterion(probs.log().to(device), torch.from_numpy(split.labels).to(device)).item())
-    return loss, float(np.mean((p >= 0.5) == (split.labels == 1))), p
+    return float(criterion(probs.log().to(device), torch.from_numpy(labels).to(device)).item())
+
+
+def validation_losses(p: np.ndarray, split: SplitData, criterion: torch.nn.Module, device: torch.device,
+                      select_sources: list[str] | None) -> tuple[float, dict[str, float]]:
+    """The loss that selects the best model (over the val maps of ``select_sources``, or all of them when
+    None) and each val source's own loss (``training.combine``'s ``source`` column)."""
+    sources = np.asarray(row_sources(split.rows))
+    per_source = {name: _loss(p[sources == name], split.labels[sources == name], criterion, device) for name in dict.fromkeys(sources)}
+    if select_sources is None:
+        return _loss(p, split.labels, criterion, device), per_source
+    chosen = np.isin(sources, select_sources)
+    return _loss(p[chosen], split.labels[chosen], criterion, device), per_source
+
+
+def check_select_sources(select_sources: list[str] | None, split: SplitData, dataset: Path) -> None:
+    """A ``select_sources`` entry that names no source of the val split is a config error, not an empty selection."""
+    if select_sources is None:
+        return
+    known = sorted(set(row_sources(split.rows)))
+    unknown = [name for name in select_sources if name not in known]
+    if unknown or not select_sources:
+        raise ConfigError(f"select_sources={list(select_sources)!r}: the val split of {dataset} has the sources {known} "
+                          f"(manifest column 'source'); {unknown or 'an empty list'} selects no val map")
 
 
 def _summary(dataset: Path, splits: dict[str, SplitData], rows: list[dict[str, str]]) -> dict[str, Any]:
@@ -242,6 +266,7 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
+    check_select_sources(_select_sources(cfg), splits["val"], dataset)
     return rows, rule, splits
 
 
@@ -338,7 +363,7 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
     interpolation = str(cfg["downscale"])
     augmented = augment(split.images[idx], step_rng, float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]),
                         interpolation in ("walls", "levels"), interpolation == "levels", None if split.heat is None else split.heat[idx],
-                        float(cfg["artefact_probability"]))
+                        float(cfg["artefact_probability"]), str(cfg["artefact_rays"]))
     images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
     targets = torch.from_numpy(split.labels[idx]).to(device)
     with autocast(cfg, device):
@@ -386,14 +411,21 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
     return running, out_of_time
 
 
+def _select_sources(cfg: dict[str, Any]) -> list[str] | None:
+    return None if cfg.get("select_sources") is None else [str(name) for name in cfg["select_sources"]]
+
+
 def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> None:
     """Validate, log the epoch, keep the best model (an interim checkpoint) or count towards early
     stopping, and save the resume state at the start of the next epoch."""
     cfg, device, classifier, val_split = session.cfg, session.device, session.classifier, session.splits["val"]
-    val_loss, val_acc, val_p = _loss_and_accuracy(classifier, val_split, session.batch, device, session.criterion, autocast(cfg, device))
+    val_p = predict(classifier, val_split.images, session.batch, device, autocast(cfg, device))
+    val_loss, source_losses = validation_losses(val_p, val_split, session.criterion, device, _select_sources(cfg))
     session.model.train()
     record = {"epoch": progress.epoch + 1, "step": progress.global_step, "train_loss": running[0] / max(1, running[2]),
-              "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss, "val_accuracy": val_acc}
+              "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss,
+              "val_accuracy": float(np.mean((val_p >= 0.5) == (val_split.labels == 1))),
+              **{f"val_loss_{name}": loss for name, loss in source_losses.items()}}
     progress.history.append(record)
     session.tracker.log_epoch(record)
     # The operating point is chosen once training ends; until then accuracy is at P(explored) >= 0.5.

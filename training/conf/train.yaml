@@ -19,12 +19,14 @@ lr: 1.0e-4                 # Adam
 weight_decay: 0.0
 max_val_false_explored: 0.01  # operating point: the lowest P(explored) threshold with at most this share of val not-explored maps called explored, folded into the head (training.operating_point); null keeps 0.5
 patience: 3                # early stopping on validation loss
+select_sources: null        # val sources (training.combine's folder names) whose loss picks the best model and stops early; null: every val map
 balance: class_weights     # class_weights (loss weights) | episode (each episode shows both labels equally often, training.sampling) | none
 late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
 saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 artefact_probability: 0.0  # share of training images given the specks and free rays of real SLAM maps (training.artefacts)
+artefact_rays: single      # single: lone rays in random directions | fans: fans of rays aimed away from the known map, as through windows
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
 pretrained_head: false     # keep the pretrained file's 2-class head (continuing an earlier stage) instead of a fresh one
 device: auto               # auto: CUDA when present
