@@ -51,15 +51,16 @@ def draw_artefacts(image: np.ndarray, rng: np.random.Generator, rays: str = "sin
     return out
 
 
-def _known_border(image: np.ndarray, min_unknown_share: float = 0.0, level: int = FREE_GREY) -> tuple[np.ndarray, np.ndarray]:
-    """Rows and columns of the ``level`` pixels with an unknown 8-neighbour; with ``min_unknown_share``, only
-    those next to an unknown region of at least that share of the image (not a speck or a pocket)."""
-    unknown = (image == UNKNOWN_GREY).astype(np.uint8)
-    if min_unknown_share > 0:
-        _, regions, stats, _ = cv2.connectedComponentsWithStats(unknown, connectivity=8)
-        large = np.nonzero(stats[:, cv2.CC_STAT_AREA] >= min_unknown_share * image.size)[0]
-        unknown = (np.isin(regions, large[large > 0])).astype(np.uint8)
-    return np.nonzero((cv2.dilate(unknown, np.ones((3, 3), np.uint8)) > 0) & (image == level))
+def _beside(unknown: np.ndarray) -> np.ndarray:
+    """The pixels with an 8-neighbour in the ``unknown`` mask (or in it)."""
+    return cv2.dilate(unknown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
+def _large_unknown(image: np.ndarray, min_share: float) -> np.ndarray:
+    """The unknown regions of at least ``min_share`` of the image: the unknown around the map, not a speck or a pocket."""
+    _, regions, stats, _ = cv2.connectedComponentsWithStats((image == UNKNOWN_GREY).astype(np.uint8), connectivity=8)
+    large = np.nonzero(stats[:, cv2.CC_STAT_AREA] >= min_share * image.size)[0]
+    return np.isin(regions, large[large > 0])
 
 
 def _draw_ray(out: np.ndarray, image: np.ndarray, row: int, col: int, angle: float, length: float, glass: int = 0) -> None:
@@ -81,11 +82,11 @@ def _draw_ray(out: np.ndarray, image: np.ndarray, row: int, col: int, angle: flo
 def _draw_fans(out: np.ndarray, image: np.ndarray, rng: np.random.Generator) -> None:
     """Fans of free rays from the known map's outer border, each aimed down its density gradient: from a
     free pixel there (an opening), or through a window in an outer wall."""
-    openings = _known_border(image, FAN_UNKNOWN_SHARE)
-    windows = _known_border(image, FAN_UNKNOWN_SHARE, OCCUPIED_GREY)
-    if openings[0].size + windows[0].size == 0:
-        return
+    outer = _beside(_large_unknown(image, FAN_UNKNOWN_SHARE))
+    openings, windows = np.nonzero(outer & (image == FREE_GREY)), np.nonzero(outer & (image == OCCUPIED_GREY))
     rows, cols = np.concatenate([openings[0], windows[0]]), np.concatenate([openings[1], windows[1]])
+    if rows.size == 0:
+        return
     side = image.shape[0]
     known = cv2.blur((image != UNKNOWN_GREY).astype(np.float32), (side // 16 + 1, side // 16 + 1))
     grad_rows, grad_cols = cv2.Sobel(known, cv2.CV_32F, 0, 1), cv2.Sobel(known, cv2.CV_32F, 1, 0)
@@ -104,7 +105,7 @@ def _draw_fans(out: np.ndarray, image: np.ndarray, rng: np.random.Generator) -> 
 
 def _draw_rays(out: np.ndarray, image: np.ndarray, rng: np.random.Generator) -> None:
     """Lone free rays in random directions from free pixels that touch the unknown (walls stay whole)."""
-    rows, cols = _known_border(image)
+    rows, cols = np.nonzero(_beside(image == UNKNOWN_GREY) & (image == FREE_GREY))
     if rows.size == 0:
         return
     for _ in range(int(rng.integers(RAYS[0], RAYS[1] + 1))):
