@@ -160,9 +160,7 @@ def validation_losses(p: np.ndarray, split: SplitData, criterion: torch.nn.Modul
     None) and each val source's own loss (``training.combine``'s ``source`` column)."""
     sources = np.asarray(row_sources(split.rows))
     per_source = {name: _loss(p[sources == name], split.labels[sources == name], criterion, device) for name in dict.fromkeys(sources)}
-    if select_sources is None:
-        return _loss(p, split.labels, criterion, device), per_source
-    chosen = np.isin(sources, select_sources)
+    chosen = np.ones(len(sources), dtype=bool) if select_sources is None else np.isin(sources, select_sources)
     return _loss(p[chosen], split.labels[chosen], criterion, device), per_source
 
 
@@ -412,7 +410,7 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
 
 
 def _select_sources(cfg: dict[str, Any]) -> list[str] | None:
-    return None if cfg.get("select_sources") is None else [str(name) for name in cfg["select_sources"]]
+    return None if cfg["select_sources"] is None else [str(name) for name in cfg["select_sources"]]
 
 
 def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> None:
