@@ -1,6 +1,8 @@
-"""The classifier's input channels: the grey copies of old checkpoints, and the frontier encoding."""
+"""The classifier's input channels: the grey copies of old checkpoints, and the frontier encodings."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +12,9 @@ from cnn_fixtures import kth_grid, make_checkpoint, partially_known
 from explorekit.engine.frontiers import frontier_mask
 from explorekit.nn.input_encoding import encode
 from explorekit.nn.model import CheckpointError, CheckpointMetadata, load_checkpoint
-from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, render_grid
+from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, load_map_image, render_grid
+
+REAL_RUNS = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences"
 
 
 def test_frontier_channel_marks_free_pixels_beside_unknown_and_the_wall_channel_marks_walls() -> None:
@@ -25,6 +29,25 @@ def test_frontier_channel_marks_free_pixels_beside_unknown_and_the_wall_channel_
     expected[1:, 5] = True  # the free column that touches the unknown block; the wall row is not free
     assert np.array_equal(frontier, expected)
     assert np.array_equal(channels[2].numpy().astype(bool), image == OCCUPIED_GREY)
+
+
+def test_long_frontier_channel_keeps_an_opening_and_drops_a_pinhole() -> None:
+    image = np.full((256, 256), FREE_GREY, dtype=np.uint8)
+    image[:, 200:] = UNKNOWN_GREY
+    image[50, 50] = UNKNOWN_GREY  # a pinhole: its 8 free neighbours are a frontier run of 8 px, under 256 / 16
+    grey = torch.from_numpy(image).unsqueeze(0)
+    every, long = encode(grey, "frontier")[0], encode(grey, "long_frontier")[0]
+    assert every[1, 49:52, 49:52].sum() == 8 and long[1, 49:52, 49:52].sum() == 0
+    assert torch.equal(long[1, :, 199], torch.ones(256)) and long[1].sum() == 256
+    assert torch.equal(every[[0, 2]], long[[0, 2]])
+
+
+def test_long_frontier_channel_drops_the_short_runs_of_a_complete_real_slam_map() -> None:
+    image = load_map_image(sorted((REAL_RUNS / "fr79").glob("*.png"))[-1], 256)
+    grey = torch.from_numpy(image).unsqueeze(0)
+    every, long = encode(grey, "frontier")[0, 1].bool(), encode(grey, "long_frontier")[0, 1].bool()
+    assert bool((long <= every).all())
+    assert 0 < long.sum() < 0.8 * every.sum()
 
 
 def test_grey_encoding_copies_the_grey_value_to_three_channels() -> None:
@@ -63,6 +86,10 @@ def test_checkpoint_keeps_its_encoding_and_inference_follows_it(tmp_path) -> Non
     expected = classifier.normalise(encode(torch.from_numpy(image).unsqueeze(0), "frontier"))
     assert torch.equal(x, expected)
     assert not torch.equal(x[0, 0], x[0, 1])
+    payload["metadata"]["encoding"] = "long_frontier"
+    torch.save(payload, path)
+    assert torch.equal(load_checkpoint(path).preprocess(image),
+                       classifier.normalise(encode(torch.from_numpy(image).unsqueeze(0), "long_frontier")))
     payload["metadata"]["encoding"] = "rgb"
     torch.save(payload, path)
     with pytest.raises(CheckpointError, match="encoding='rgb' is not one of"):
