@@ -34,10 +34,11 @@ def test_frontier_channel_marks_free_pixels_beside_unknown_and_the_wall_channel_
 def test_long_frontier_channel_keeps_an_opening_and_drops_a_pinhole() -> None:
     image = np.full((256, 256), FREE_GREY, dtype=np.uint8)
     image[:, 200:] = UNKNOWN_GREY
-    image[50, 50] = UNKNOWN_GREY  # a pinhole: its 8 free neighbours are a frontier run of 8 px, under 256 / 16
+    image[50, 40:60] = OCCUPIED_GREY
+    image[51, 50] = UNKNOWN_GREY  # a pinhole under a wall: its 5 free neighbours are a frontier run under 256 / 32
     grey = torch.from_numpy(image).unsqueeze(0)
     every, long = encode(grey, "frontier")[0], encode(grey, "long_frontier")[0]
-    assert every[1, 49:52, 49:52].sum() == 8 and long[1, 49:52, 49:52].sum() == 0
+    assert every[1, 51:53, 49:52].sum() == 5 and long[1, 51:53, 49:52].sum() == 0
     assert torch.equal(long[1, :, 199], torch.ones(256)) and long[1].sum() == 256
     assert torch.equal(every[[0, 2]], long[[0, 2]])
 

@@ -12,11 +12,13 @@ first layer; it still has to learn which frontiers lead into unexplored rooms (t
 training buildings have windows, whose streaks end in frontiers outside).
 
 ``long_frontier``: as ``frontier``, but channel 1 keeps only the frontier pixels in 8-connected runs of
-at least 1/16 of the image side (16 px at 256 px). A complete real SLAM map, downscaled, has a
+at least 1/32 of the image side (8 px at 256 px). A complete real SLAM map, downscaled, has a
 ragged border of short frontier runs where its walls have pinholes; an opening into an unexplored
 room or corridor makes a long run. On the three real runs in ``shared/maps/real_sequences`` the
 ``frontier``-trained stage 10 orders the snapshots better when its frontier channel drops the short runs
-(Spearman ρ 0.77 / 0.74 / 0.88 → 0.82 / 0.91 / 0.95), before any training on that channel.
+(Spearman ρ 0.77 / 0.74 / 0.88 → 0.83 / 0.84 / 0.96 at 1/32 of the side, 0.82 / 0.91 / 0.95 at 1/16),
+before any training on that channel; on the published val maps it loses less at 1/32 (accuracy 0.949 →
+0.934, at 1/16 0.884).
 
 Both work on any input size and on a batch at once, on the device of the batch.
 """
@@ -30,7 +32,7 @@ import torch
 from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
 
 ENCODINGS: tuple[str, ...] = ("grey", "frontier", "long_frontier")
-LONG_FRONTIER_SIDE_FRACTION = 1 / 16  # long_frontier: the shortest frontier run kept, share of the image side
+LONG_FRONTIER_SIDE_FRACTION = 1 / 32  # long_frontier: the shortest frontier run kept, share of the image side
 # A downscaled pixel mixes the cells it covers: at least ~70% free reads as free, and anything between
 # that and a wall-darkened unknown pixel as unknown. Walls stay near 0 (``render.shrink`` with keep_walls).
 FREE_MIN = FREE_GREY - 14

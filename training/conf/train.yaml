@@ -5,7 +5,7 @@ output_dir: training_runs/b1         # the run's folder: resume state, best weig
 checkpoint_out: ${output_dir}/termination_b1.pt
 overwrite: false           # an existing checkpoint_out outside output_dir (or a shipped model, explorekit/data) is replaced only with true
 input_size: 256            # 500 as in the paper; smaller for CPU
-encoding: frontier         # grey (the grey value in all 3 channels) | frontier (grey, frontier mask, occupied mask) | long_frontier (frontier runs of ≥ 1/16 of the side only; explorekit.nn.input_encoding)
+encoding: frontier         # grey (the grey value in all 3 channels) | frontier (grey, frontier mask, occupied mask) | long_frontier (frontier runs of ≥ 1/32 of the side only; explorekit.nn.input_encoding)
 downscale: levels          # map image → input: levels (walls kept black, snapped to the three grey levels) | walls (area, walls kept black) | area (plain averaging)
 margin_fraction: 0.1       # framing: crop to the known pixels plus this share of their box's longer side (explorekit.nn.render.frame_map_image)
 output_stride: 16          # 16: B1 without its last downsampling, a 16 × 16 CAM at 256 px | 32: the plain B1
