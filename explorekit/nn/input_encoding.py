@@ -18,8 +18,9 @@ room or corridor makes a long run. On the three real runs in ``shared/maps/real_
 ``frontier``-trained stage 10 orders the snapshots better when its frontier channel drops the short runs
 (Spearman ρ 0.77 / 0.74 / 0.88 → 0.83 / 0.84 / 0.96 at 1/32 of the side, 0.82 / 0.91 / 0.95 at 1/16),
 before any training on that channel; on the published val maps it loses less at 1/32 (accuracy 0.949 →
-0.934, at 1/16 0.884). Stage 12b, the shipped checkpoint, is stage 10 trained on for 400 steps with this
-encoding at 1/32: 0.955 on the published val maps (``training/MODEL_CARD.md``).
+0.934, at 1/16 0.884). Stage 10 trained on with it at 1/32 (stage 12b of ``training/MODEL_CARD.md``)
+reads the published val maps better, but fires T̄ before A_90 in twice as many of the paper's campaign
+runs: a doorway of a large map is a short run too.
 
 Both work on any input size and on a batch at once, on the device of the batch.
 """
