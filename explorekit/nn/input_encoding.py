@@ -20,7 +20,7 @@ room or corridor makes a long run. On the three real runs in ``shared/maps/real_
 before any training on that channel; on the published val maps it loses less at 1/32 (accuracy 0.949 →
 0.934, at 1/16 0.884). Stage 10 trained on with it at 1/32 (stage 12b of ``training/MODEL_CARD.md``)
 reads the published val maps better, but fires T̄ before A_90 in twice as many of the paper's campaign
-runs: a doorway of a large map is a short run too.
+runs, probably because a doorway of a large map is a short run too.
 
 Both work on any input size and on a batch at once, on the device of the batch.
 """
