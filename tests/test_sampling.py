@@ -52,3 +52,21 @@ def test_an_episode_with_one_label_is_drawn_with_it_and_batches_are_seeded():
     assert np.array_equal(drawn, sampler.batch(1000, np.random.default_rng(2)))
     with pytest.raises(ValueError, match="3 manifest rows for 2 labels"):
         EpisodeBalancedSampler(rows[:3], labels[:2])
+
+
+def test_source_weights_set_each_sources_share_of_the_batches():
+    rows, labels = _data(*((f"pub{i}", 4, 2) for i in range(9)), ("sim0", 5, 5))
+    for row in rows:
+        row["source"] = "sim9c" if row["building"].startswith("sim") else "published"
+    sim = np.array([row["source"] == "sim9c" for row in rows])
+    uniform = EpisodeBalancedSampler(rows, labels).batch(20_000, np.random.default_rng(3))
+    weighted = EpisodeBalancedSampler(rows, labels, source_weights={"published": 1.0, "sim9c": 3.0}).batch(20_000, np.random.default_rng(3))
+    assert sim[uniform].mean() == pytest.approx(0.1, abs=0.01)
+    assert sim[weighted].mean() == pytest.approx(0.75, abs=0.01)
+    assert abs(labels[weighted[sim[weighted]]].mean() - 0.5) < 0.02
+    with pytest.raises(ValueError, match=r"unnamed: \['sim9c'\]"):
+        EpisodeBalancedSampler(rows, labels, source_weights={"published": 1.0})
+    with pytest.raises(ValueError, match=r"not in the data: \['kth'\]"):
+        EpisodeBalancedSampler(rows, labels, source_weights={"published": 1.0, "sim9c": 1.0, "kth": 1.0})
+    with pytest.raises(ValueError, match="not all 0"):
+        EpisodeBalancedSampler(rows, labels, source_weights={"published": 0.0, "sim9c": 0.0})

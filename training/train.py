@@ -70,6 +70,8 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "episode", "none"))
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
+    if cfg.get("source_weights") is not None and cfg["balance"] != "episode":
+        raise ConfigError(f"source_weights={dict(cfg['source_weights'])!r} needs balance=episode (got balance={cfg['balance']!r})")
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
@@ -282,6 +284,16 @@ def _build_classifier(cfg: dict[str, Any], rule: Any, device: torch.device) -> t
     return model, Classifier(module=model, metadata=metadata, weights_sha256="")
 
 
+def _sampler(cfg: dict[str, Any], train_split: SplitData) -> EpisodeBalancedSampler:
+    """The episode-balanced batches of ``balance=episode``; a ``source_weights`` that does not fit the data is a config error."""
+    weights = cfg.get("source_weights")
+    try:
+        return EpisodeBalancedSampler(train_split.rows, train_split.labels, float(cfg["late_weight"]),
+                                      None if weights is None else {str(k): float(v) for k, v in dict(weights).items()})
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+
+
 def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: Path) -> tuple[_Session, dict[str, Any]]:
     """Data, model, optimiser, loss, batch sampling and tracking of a run, and its resume state (empty
     for a fresh run; the model and optimiser are loaded from it)."""
@@ -292,7 +304,7 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
     weights = counts.sum() / (2 * counts) if cfg["balance"] == "class_weights" else np.ones(2)
     episode = cfg["balance"] == "episode"
-    sampler = EpisodeBalancedSampler(train_split.rows, train_split.labels, float(cfg["late_weight"])) if episode else None
+    sampler = _sampler(cfg, train_split) if episode else None
     criterion = torch.nn.CrossEntropyLoss(weight=torch.tensor(weights, dtype=torch.float32, device=device))
     steps_per_epoch = math.ceil(len(train_split.labels) / int(cfg["batch_size"]))
     if cfg["max_steps_per_epoch"]:

@@ -22,6 +22,7 @@ patience: 3                # early stopping on validation loss
 select_sources: null        # val sources (training.combine's folder names) whose loss picks the best model and stops early; null: every val map
 balance: class_weights     # class_weights (loss weights) | episode (each episode shows both labels equally often, training.sampling) | none
 late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
+source_weights: null       # balance=episode: {source: weight} share of the batches per source (training.combine's folder names), every training source named; null: every episode equally likely
 saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
