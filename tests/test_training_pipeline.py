@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -21,6 +22,8 @@ from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.labels import LABEL_RULE_VERSION
 from training.refit import main as refit_main
+from training.soup import main as soup_main
+from training.soup import trained_head
 from training.train import preprocess_batch, train
 
 
@@ -203,6 +206,11 @@ def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):
     assert record["val_loss"] == record["val_loss_other"] != record[f"val_loss_{dataset.name}"]
     with pytest.raises(ConfigError, match=rf"select_sources=\['elsewhere'\].*the sources \['{dataset.name}', 'other'\]"):
         _train(tmp_path / "mixed", tmp_path / "bad", "select_sources=[elsewhere]")
+    unnamed = rf"source_weights=.*training sources \['{dataset.name}', 'other'\].*unnamed: \['{dataset.name}'\]"
+    with pytest.raises(ConfigError, match=unnamed):
+        _train(tmp_path / "mixed", tmp_path / "unnamed", "balance=episode", "source_weights={other:1.0}")
+    with pytest.raises(ConfigError, match="source_weights=.* needs balance=episode"):
+        _train(tmp_path / "mixed", tmp_path / "plain", "balance=none", "source_weights={other:1.0}")
 
 
 def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset, tmp_path, capsys):
@@ -236,3 +244,32 @@ def test_refit_refuses_a_bad_bound_and_overwriting_its_input(trained, dataset, t
     assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0.1", "--sources", "published",
                        "--out", str(tmp_path / "o.pt")]) == 2
     assert "holds only ['all']" in capsys.readouterr().err
+
+
+def test_a_soup_averages_the_trained_heads_and_refuses_models_that_read_their_input_differently(trained, dataset, tmp_path, capsys):
+    _, checkpoint = trained
+    strict = tmp_path / "strict.pt"
+    assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0", "--out", str(strict)]) == 0
+    base = trained_head(load_checkpoint(checkpoint))
+    moved = load_checkpoint(strict)
+    with torch.no_grad():
+        moved.module.features[0][0].weight.add_(0.5)
+    other = tmp_path / "moved.pt"
+    save_checkpoint(other, moved.module, moved.metadata)
+    out = tmp_path / "soup.pt"
+    assert soup_main([str(checkpoint), str(other), "--weight", "0.25", "--out", str(out)]) == 0
+    assert "no operating point yet" in capsys.readouterr().out
+    made = load_checkpoint(out)
+    state = made.module.state_dict()
+    assert "operating_point" not in made.metadata.metrics
+    assert [c["share"] for c in made.metadata.metrics["soup"]["checkpoints"]] == [0.25, 0.75]
+    # the two folded operating points are taken out before averaging: the heads average as trained
+    torch.testing.assert_close(state["classifier.1.bias"].float(), base["classifier.1.bias"], atol=2e-3, rtol=0)
+    torch.testing.assert_close(state["features.0.0.weight"].float(), base["features.0.0.weight"] + 0.375, atol=2e-3, rtol=0)
+    wider = tmp_path / "wider.pt"
+    c = load_checkpoint(checkpoint)
+    save_checkpoint(wider, c.module, replace(c.metadata, input_size=c.metadata.input_size * 2))
+    assert soup_main([str(checkpoint), str(wider), "--out", str(tmp_path / "bad.pt")]) == 2
+    assert "differ in input_size" in capsys.readouterr().err
+    assert soup_main([str(checkpoint), str(other), "--weight", "1.5", "--out", str(tmp_path / "bad.pt")]) == 2
+    assert "must be in [0, 1]" in capsys.readouterr().err

@@ -1,0 +1,78 @@
+"""``python -m training.soup A B [--weight W] --out O``: the weight average of two checkpoints of one lineage.
+
+Continuing stage 10 on a recipe that weighs one val source more trades the other away (stage 13 of
+``training/MODEL_CARD.md``: the simulated buildings read better, the published maps worse). Two models
+fine-tuned from the same weights can be averaged in weight space (a "model soup", Wortsman et al. 2022;
+WiSE-FT, Wortsman et al. 2022): the average often keeps what each end does well, at the inference cost
+of one model. Each checkpoint's folded operating point (``training.operating_point.fold_margin``) is
+taken out of its head first, so that the heads average as trained; the soup is written without an
+operating point, which ``training.refit`` then sets. Batch-norm running statistics average the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, save_checkpoint
+from training.operating_point import fold_margin
+
+# Metadata that must agree: a soup of models that read their input differently has no meaning.
+SAME_INPUT = ("architecture", "input_size", "class_names", "label_rule_version", "normalisation", "render", "encoding",
+              "output_stride")
+
+
+def trained_head(classifier: Classifier) -> dict[str, torch.Tensor]:
+    """The float32 state dict of a checkpoint with its folded operating point taken out of the head."""
+    margin = float(classifier.metadata.metrics.get("operating_point", {}).get("logit_margin", 0.0))
+    fold_margin(classifier.module, -margin)
+    return {name: tensor.detach().float().clone() for name, tensor in classifier.module.state_dict().items()}
+
+
+def soup(first: Path, second: Path, weight: float, out: Path) -> dict[str, Any]:
+    """Write ``weight`` · ``first`` + (1 − ``weight``) · ``second`` to ``out`` (``first``'s metadata, no operating
+    point, the soup recorded in its metrics); returns those metrics. Raises ``ValueError`` naming what differs."""
+    if not 0.0 <= weight <= 1.0:
+        raise ValueError(f"--weight {weight} must be in [0, 1] (the share of the first checkpoint)")
+    if out.resolve() in (first.resolve(), second.resolve()):
+        raise ValueError(f"--out {out} is one of the checkpoints averaged; write the soup beside them")
+    a, b = load_checkpoint(first), load_checkpoint(second)
+    differ = [key for key in SAME_INPUT if getattr(a.metadata, key) != getattr(b.metadata, key)]
+    if differ:
+        raise ValueError(f"{first} and {second} differ in {', '.join(differ)}: "
+                         + "; ".join(f"{key} {getattr(a.metadata, key)!r} vs {getattr(b.metadata, key)!r}" for key in differ))
+    sa, sb = trained_head(a), trained_head(b)
+    mismatched = sorted(name for name in sa.keys() | sb.keys() if name not in sa or name not in sb or sa[name].shape != sb[name].shape)
+    if mismatched:
+        raise ValueError(f"{first} and {second} hold different tensors: {mismatched[:5]}")
+    a.module.load_state_dict({name: weight * sa[name] + (1.0 - weight) * sb[name] for name in sa})
+    metrics = {"soup": {"checkpoints": [{"path": path.name, "weights_sha256": c.weights_sha256, "share": share}
+                                        for path, c, share in ((first, a, weight), (second, b, 1.0 - weight))]}}
+    save_checkpoint(out, a.module.half(), replace(a.metadata, metrics=metrics))
+    return metrics
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m training.soup", description=__doc__.splitlines()[0])
+    parser.add_argument("first", type=Path)
+    parser.add_argument("second", type=Path)
+    parser.add_argument("--weight", type=float, default=0.5, help="the share of the first checkpoint (default 0.5)")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    try:
+        metrics = soup(args.first, args.second, args.weight, args.out)
+    except (CheckpointError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    shares = ", ".join(f"{c['path']} ({c['weights_sha256'][:8]}…) × {c['share']:g}" for c in metrics["soup"]["checkpoints"])
+    print(f"{args.out}: {shares}; no operating point yet (python -m training.refit)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
