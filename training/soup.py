@@ -28,7 +28,7 @@ SAME_INPUT = ("architecture", "input_size", "class_names", "label_rule_version",
 
 
 def trained_head(classifier: Classifier) -> dict[str, torch.Tensor]:
-    """The float32 state dict of a checkpoint with its folded operating point taken out of the head."""
+    """Take the folded operating point out of ``classifier``'s head (in place) and return its float32 state dict."""
     margin = float(classifier.metadata.metrics.get("operating_point", {}).get("logit_margin", 0.0))
     fold_margin(classifier.module, -margin)
     return {name: tensor.detach().float().clone() for name, tensor in classifier.module.state_dict().items()}
