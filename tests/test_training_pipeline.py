@@ -211,6 +211,8 @@ def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):
         _train(tmp_path / "mixed", tmp_path / "unnamed", "balance=episode", "source_weights={other:1.0}")
     with pytest.raises(ConfigError, match="source_weights=.* needs balance=episode"):
         _train(tmp_path / "mixed", tmp_path / "plain", "balance=none", "source_weights={other:1.0}")
+    with pytest.raises(ConfigError, match="must be a mapping of source to weight"):
+        _train(tmp_path / "mixed", tmp_path / "list", "balance=episode", "source_weights=[1.0,2.0]")
 
 
 def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset, tmp_path, capsys):

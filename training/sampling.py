@@ -21,6 +21,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from training.operating_point import row_sources
+
 
 class EpisodeBalancedSampler:
     """Batches of indices drawn by episode, then by label within the episode, then by snapshot.
@@ -38,8 +40,8 @@ class EpisodeBalancedSampler:
         if not len(rows):
             raise ValueError("no training image to sample from")
         groups: dict[tuple[str, str, str], dict[int, list[int]]] = defaultdict(lambda: defaultdict(list))
-        for i, row in enumerate(rows):
-            groups[(_source(row), row["building"], row["run"])][int(labels[i])].append(i)
+        for i, (row, source) in enumerate(zip(rows, row_sources(list(rows)), strict=True)):
+            groups[(source, row["building"], row["run"])][int(labels[i])].append(i)
         coverage = np.array([float(row["coverage"]) for row in rows])
         # per episode, per label present: (image indices, cumulative draw probabilities)
         self._episodes: list[list[tuple[np.ndarray, np.ndarray]]] = []
@@ -64,10 +66,6 @@ class EpisodeBalancedSampler:
             index, cumulative = draws[int(rng.integers(len(draws)))]
             out[k] = index[min(int(np.searchsorted(cumulative, rng.random(), side="right")), len(index) - 1)]
         return out
-
-
-def _source(row: dict[str, str]) -> str:
-    return row.get("source") or "all"
 
 
 def _episode_draws(sources: list[str], source_weights: Mapping[str, float] | None) -> np.ndarray | None:

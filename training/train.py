@@ -70,8 +70,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "episode", "none"))
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
-    if cfg.get("source_weights") is not None and cfg["balance"] != "episode":
-        raise ConfigError(f"source_weights={dict(cfg['source_weights'])!r} needs balance=episode (got balance={cfg['balance']!r})")
+    check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
@@ -91,6 +90,17 @@ def validate(cfg: dict[str, Any]) -> None:
         check_range("max_val_false_explored", cfg["max_val_false_explored"], low=0.0, high=1.0)
     check_choice("amp", cfg["amp"], ("auto", "off", "bf16"))
     check_range("load_workers", cfg["load_workers"], low=1, high=256, integer=True)
+
+
+def check_source_weights(weights: Any, balance: str) -> None:
+    """``source_weights`` is null or a ``{source: number}`` mapping, and only with ``balance=episode``."""
+    if weights is None:
+        return
+    numbers = isinstance(weights, dict) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in weights.values())
+    if not numbers:
+        raise ConfigError(f"source_weights={weights!r} must be a mapping of source to weight, e.g. {{published: 1.0, sim9c: 1.0}}")
+    if balance != "episode":
+        raise ConfigError(f"source_weights={weights!r} needs balance=episode (got balance={balance!r})")
 
 
 def autocast(cfg: dict[str, Any], device: torch.device) -> Any:
@@ -289,7 +299,7 @@ def _sampler(cfg: dict[str, Any], train_split: SplitData) -> EpisodeBalancedSamp
     weights = cfg.get("source_weights")
     try:
         return EpisodeBalancedSampler(train_split.rows, train_split.labels, float(cfg["late_weight"]),
-                                      None if weights is None else {str(k): float(v) for k, v in dict(weights).items()})
+                                      None if weights is None else {str(k): float(v) for k, v in weights.items()})
     except ValueError as error:
         raise ConfigError(str(error)) from None
 
