@@ -12,7 +12,7 @@ import torch
 from explorekit.nn.model import EXPLORED, NOT_EXPLORED
 from explorekit.nn.render import FREE_GREY, UNKNOWN_GREY, frame_map_image
 from training.data import augment, load_split
-from training.distill import class_activation, distillation_loss
+from training.distill import class_activation, distillation_loss, shape_loss
 
 
 def test_the_loss_is_zero_for_the_same_layout_and_two_for_the_opposite_one() -> None:
@@ -26,6 +26,25 @@ def test_the_loss_is_zero_for_the_same_layout_and_two_for_the_opposite_one() -> 
     assert float(distillation_loss(cam, heat, torch.tensor([EXPLORED, EXPLORED]))) == 0.0  # explored maps take no part
     flat = np.zeros_like(heat)
     assert float(distillation_loss(cam, flat, labels)) == 0.0  # no reference heat: no term
+
+
+def test_the_shape_loss_sees_the_broad_heat_that_pearson_forgives() -> None:
+    rows, cols = np.mgrid[0:64, 0:64]
+    blob = np.exp(-((rows - 20.0) ** 2 + (cols - 44.0) ** 2) / (2 * 8.0**2))
+    heat = np.stack([np.round(255 * blob).astype(np.uint8)] * 2)
+    on_grid = torch.from_numpy(cv2.resize(heat[0].astype(np.float32), (16, 16), interpolation=cv2.INTER_AREA))
+    labels = torch.tensor([NOT_EXPLORED])
+    assert float(shape_loss((on_grid * 3.0 + 1.0)[None], heat[:1], labels)) == pytest.approx(0.0, abs=1e-6)
+    broad = torch.sqrt(on_grid)[None]  # the same layout, its low values lifted above the threshold
+    target = (on_grid - on_grid.min()) / (on_grid.max() - on_grid.min())
+    lifted = (broad[0] - broad.min()) / (broad.max() - broad.min())
+    assert float(distillation_loss(broad, heat[:1], labels)) < 0.1
+    assert float(shape_loss(broad, heat[:1], labels)) == pytest.approx(float(((lifted - target) ** 2).mean()), rel=1e-3)
+    assert int((lifted >= 0.1).sum()) > 1.5 * int((target >= 0.1).sum())  # larger saliency areas
+    assert float(shape_loss(broad, heat[:1], labels)) > 0.01
+    assert float(shape_loss(broad, heat[:1], torch.tensor([EXPLORED]))) == 0.0  # explored maps take no part
+    assert float(shape_loss(broad, np.zeros_like(heat[:1]), labels)) == 0.0  # no reference heat: no term
+    assert float(shape_loss(torch.ones_like(broad), heat[:1], labels)) == 0.0  # a flat CAM has no shape to compare
 
 
 def test_class_activation_is_the_relu_of_the_weighted_feature_sum() -> None:

@@ -7,6 +7,12 @@ manifest names such a heat (``saliency`` column), ``training.train saliency_weig
 GAP + linear head) and the reference heat averaged onto that grid. Only `not-explored` maps take part:
 the strategy uses the saliency of maps that are not yet explored. Pearson is blind to scale and offset,
 as Grad-CAM's min-max normalisation is, so the loss asks for the same layout, not the same values.
+
+The layout alone leaves our heat broad: a CAM can correlate with the reference and still hold most of
+the map above the saliency threshold θ, so its areas are large and few. ``saliency_shape_weight`` adds
+``shape_loss``, the mean squared difference of the two heats after Grad-CAM's own min-max
+normalisation, which is what θ is applied to: it asks for the reference's values where Pearson asks
+only for its layout.
 """
 
 from __future__ import annotations
@@ -26,8 +32,7 @@ def class_activation(features: torch.Tensor, head_weight: torch.Tensor) -> torch
 
 def distillation_loss(cam: torch.Tensor, heat: np.ndarray, labels: torch.Tensor) -> torch.Tensor:
     """Mean of 1 − Pearson(cam, heat on the CAM grid) over the `not-explored` samples whose heat is not flat; 0 if none."""
-    target = torch.from_numpy(np.ascontiguousarray(heat)).to(cam.device, torch.float32).unsqueeze(1)
-    target = torch.nn.functional.adaptive_avg_pool2d(target, cam.shape[-2:]).squeeze(1)
+    target = _on_grid(heat, cam)
     a = cam.flatten(1) - cam.flatten(1).mean(dim=1, keepdim=True)
     b = target.flatten(1) - target.flatten(1).mean(dim=1, keepdim=True)
     used = (labels == NOT_EXPLORED) & (b.abs().sum(dim=1) > 0)
@@ -35,3 +40,26 @@ def distillation_loss(cam: torch.Tensor, heat: np.ndarray, labels: torch.Tensor)
         return cam.sum() * 0.0
     r = (a * b).sum(dim=1) / torch.sqrt((a * a).sum(dim=1) * (b * b).sum(dim=1) + _EPS)
     return (1.0 - r[used]).mean()
+
+
+def shape_loss(cam: torch.Tensor, heat: np.ndarray, labels: torch.Tensor) -> torch.Tensor:
+    """Mean squared difference of the min-max-normalised CAM and reference heat on the CAM grid, over the
+    `not-explored` samples whose heat and CAM are not flat; 0 if none."""
+    ours, theirs = cam.flatten(1), _on_grid(heat, cam).flatten(1)
+    used = (labels == NOT_EXPLORED) & (ours.amax(dim=1) > ours.amin(dim=1)) & (theirs.amax(dim=1) > theirs.amin(dim=1))
+    ours, theirs = _min_max(ours), _min_max(theirs)
+    if not bool(used.any()):
+        return cam.sum() * 0.0
+    return ((ours - theirs) ** 2).mean(dim=1)[used].mean()
+
+
+def _on_grid(heat: np.ndarray, cam: torch.Tensor) -> torch.Tensor:
+    """The reference heat ``[N, H, W]`` area-averaged onto the CAM's grid."""
+    target = torch.from_numpy(np.ascontiguousarray(heat)).to(cam.device, torch.float32).unsqueeze(1)
+    return torch.nn.functional.adaptive_avg_pool2d(target, cam.shape[-2:]).squeeze(1)
+
+
+def _min_max(values: torch.Tensor) -> torch.Tensor:
+    """Each row scaled to [0, 1] as pytorch-grad-cam's ``scale_cam_image`` does (minus the minimum, over the maximum)."""
+    shifted = values - values.amin(dim=1, keepdim=True)
+    return shifted / (shifted.amax(dim=1, keepdim=True) + _EPS)

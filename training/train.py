@@ -41,7 +41,7 @@ from explorekit.validation import ConfigError, check_choice, check_range
 from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
 from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
-from training.distill import class_activation, distillation_loss
+from training.distill import class_activation, distillation_loss, shape_loss
 from training.labels import rule_from_mapping
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
 from training.operating_point import fold_margin, row_sources, strictest_threshold
@@ -72,6 +72,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
+    check_range("saliency_shape_weight", cfg["saliency_shape_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
     check_choice("artefact_rays", cfg["artefact_rays"], RAY_STYLES)
@@ -267,12 +268,12 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
     """The manifest rows, the data set's label rule and the train, val and test splits as images."""
     rows = read_manifest(dataset)
     rule = rule_from_mapping(dict(generation_config(dataset).get("labels", {})))
-    saliency_weight = float(cfg["saliency_weight"])
-    if saliency_weight > 0 and not any(r.get("saliency") for r in rows if r["split"] == "train"):
-        raise DatasetError(f"saliency_weight={saliency_weight} needs reference heat maps, but no train row of {dataset / 'manifest.csv'} "
-                           "names one (column 'saliency', as training.published writes); set saliency_weight=0")
+    distilled = [key for key in ("saliency_weight", "saliency_shape_weight") if float(cfg[key]) > 0]
+    if distilled and not any(r.get("saliency") for r in rows if r["split"] == "train"):
+        raise DatasetError(f"{' and '.join(f'{key}={cfg[key]}' for key in distilled)} need reference heat maps, but no train row of "
+                           f"{dataset / 'manifest.csv'} names one (column 'saliency', as training.published writes); set them to 0")
     splits = {name: load_split(dataset, rows, name, int(cfg["input_size"]), cfg.get(f"max_{name}_images"), str(cfg["downscale"]),
-                               float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=saliency_weight > 0 and name == "train")
+                               float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=bool(distilled) and name == "train")
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
@@ -393,6 +394,7 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
     if heat is not None:
         cam = class_activation(features, model.classifier[-1].weight)
         loss = loss + float(cfg["saliency_weight"]) * distillation_loss(cam, heat, targets)
+        loss = loss + float(cfg["saliency_shape_weight"]) * shape_loss(cam, heat, targets)
     session.optimizer.zero_grad(set_to_none=True)
     loss.backward()
     session.optimizer.step()

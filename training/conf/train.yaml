@@ -24,6 +24,7 @@ balance: class_weights     # class_weights (loss weights) | episode (each episod
 late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
 source_weights: null       # balance=episode: {source: weight} share of the batches per source (training.combine's folder names), every training source named; null: every episode equally likely
 saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
+saliency_shape_weight: 0.0 # > 0: add saliency_shape_weight · the mean squared difference of the two heats min-max normalised, as the θ threshold sees them (training.distill)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 artefact_probability: 0.0  # share of training images given the specks and free rays of real SLAM maps (training.artefacts)
