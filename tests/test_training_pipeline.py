@@ -132,7 +132,7 @@ def test_bad_inputs_get_clear_errors(trained, dataset, tmp_path):
         writer.writerows(rows)
     with pytest.raises(DatasetError, match="no 'explored' image"):
         _train(lonely, tmp_path / "t2")
-    with pytest.raises(DatasetError, match="saliency_shape_weight=1.0 need reference heat maps"):
+    with pytest.raises(DatasetError, match="saliency_shape_weight=1.0 needs reference heat maps"):
         _train(dataset, tmp_path / "t3", "saliency_shape_weight=1.0")
     with pytest.raises(ConfigError, match="saliency_shape_weight"):
         _train(dataset, tmp_path / "t4", "saliency_shape_weight=-1.0")

@@ -270,7 +270,8 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
     rule = rule_from_mapping(dict(generation_config(dataset).get("labels", {})))
     distilled = [key for key in ("saliency_weight", "saliency_shape_weight") if float(cfg[key]) > 0]
     if distilled and not any(r.get("saliency") for r in rows if r["split"] == "train"):
-        raise DatasetError(f"{' and '.join(f'{key}={cfg[key]}' for key in distilled)} need reference heat maps, but no train row of "
+        raise DatasetError(f"{' and '.join(f'{key}={cfg[key]}' for key in distilled)} {'need' if len(distilled) > 1 else 'needs'} "
+                           f"reference heat maps, but no train row of "
                            f"{dataset / 'manifest.csv'} names one (column 'saliency', as training.published writes); set them to 0")
     splits = {name: load_split(dataset, rows, name, int(cfg["input_size"]), cfg.get(f"max_{name}_images"), str(cfg["downscale"]),
                                float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=bool(distilled) and name == "train")
