@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from explorekit.engine.maps import MapFormatError, load_map_server
@@ -46,6 +46,7 @@ def test_random_bytes_as_yaml(tmp_path, data):
 
 @SETTINGS
 @given(key=st.sampled_from(sorted(GOOD)), value=yaml_values)
+@example(key="image", value="\x00")  # a NUL in a path made pathlib raise ValueError, not a MapFormatError
 def test_wrong_types_and_values_for_each_key(tmp_path, key, value):
     path = folder_with_png(tmp_path) / "m.yaml"
     path.write_text(yaml.safe_dump({**GOOD, key: value}))

@@ -86,6 +86,8 @@ def read_map_yaml(path: Path | str) -> dict[str, Any]:
     image = doc["image"]
     if not isinstance(image, str) or not image:
         raise MapFormatError(path, "image", f"must be a file name, got {image!r}")
+    if "\0" in image:
+        raise MapFormatError(path, "image", f"must be a file name without NUL characters, got {image!r}")
     resolution = _number(path, doc, "resolution")
     if resolution <= 0:
         raise MapFormatError(path, "resolution", f"must be > 0 metres per cell, got {resolution}")
