@@ -40,6 +40,18 @@ def test_zoom_out_shrinks_the_map_onto_an_unknown_canvas():
         assert np.count_nonzero(image == 205) == 64 * 64 - 32 * 32
 
 
+def test_zoom_with_thin_walls_lets_a_broken_wall_fade_that_keep_walls_draws_whole():
+    images = np.full((4, 80, 80), 254, dtype=np.uint8)
+    images[:, ::2, 40] = 0  # a dotted wall: one wall pixel in every other row
+    kept = augment(images, np.random.default_rng(0), zoom_probability=1.0, zoom_range=(0.4, 0.4), keep_walls=True, levels=True)
+    thin = augment(images, np.random.default_rng(0), zoom_probability=1.0, zoom_range=(0.4, 0.4), keep_walls=True, levels=True,
+                   thin_walls_probability=1.0)
+    for with_walls, thinned in zip(kept, thin):
+        assert np.count_nonzero(with_walls == 0) == 32  # a whole wall line across the shrunk map
+        assert np.count_nonzero(thinned == 0) <= 16  # at most half of it
+        assert set(np.unique(thinned)) <= {0, 205, 254}
+
+
 def test_procedural_sets_are_named_groups_with_their_own_options():
     section = {"procedural": 2, "procedural_sets": [{"name": "long", "count": 3, "seed_start": 10, "options": {"min_side_m": 14.0}}]}
     buildings = buildings_of("train", section, 0, 0.0)

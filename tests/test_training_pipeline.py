@@ -156,6 +156,8 @@ def test_gpu_options_are_checked_on_a_cpu(dataset, tmp_path):
         _train(dataset, tmp_path / "zero", "max_minutes=0")
     with pytest.raises(ConfigError, match="artefact_rays"):
         _train(dataset, tmp_path / "rays", "artefact_rays=beams")
+    with pytest.raises(ConfigError, match="zoom_thin_walls"):
+        _train(dataset, tmp_path / "thin", "zoom_thin_walls=1.5")
 
 
 def test_batched_preprocessing_equals_the_classifier_s_own(trained, dataset):

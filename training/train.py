@@ -74,6 +74,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("saliency_shape_weight", cfg["saliency_shape_weight"], low=0.0, high=100.0)
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
+    check_range("zoom_thin_walls", cfg["zoom_thin_walls"], low=0.0, high=1.0)
     check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
     check_choice("artefact_rays", cfg["artefact_rays"], RAY_STYLES)
     check_choice("downscale", cfg["downscale"], ("area", "walls", "levels"))
@@ -385,7 +386,7 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
     interpolation = str(cfg["downscale"])
     augmented = augment(split.images[idx], step_rng, float(cfg["zoom_probability"]), tuple(cfg["zoom_range"]),
                         interpolation in ("walls", "levels"), interpolation == "levels", None if split.heat is None else split.heat[idx],
-                        float(cfg["artefact_probability"]), str(cfg["artefact_rays"]))
+                        float(cfg["artefact_probability"]), str(cfg["artefact_rays"]), float(cfg["zoom_thin_walls"]))
     images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
     targets = torch.from_numpy(split.labels[idx]).to(device)
     with autocast(cfg, device):

@@ -27,6 +27,7 @@ saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between
 saliency_shape_weight: 0.0 # > 0: add saliency_shape_weight · the mean squared difference of the two heats min-max normalised, as the θ threshold sees them (training.distill)
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
+zoom_thin_walls: 0.0       # share of them averaged without keeping every wall pixel: thin, broken walls as in the published images
 artefact_probability: 0.0  # share of training images given the specks and free rays of real SLAM maps (training.artefacts)
 artefact_rays: single      # single: lone rays in random directions | fans: fans of rays aimed away from the known map, as through windows
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
