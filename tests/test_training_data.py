@@ -45,7 +45,7 @@ def test_zoom_with_thin_walls_lets_a_broken_wall_fade_that_keep_walls_draws_whol
     images[:, ::2, 40] = 0  # a dotted wall: one wall pixel in every other row
     kept = augment(images, np.random.default_rng(0), zoom_probability=1.0, zoom_range=(0.4, 0.4), keep_walls=True, levels=True)
     thin = augment(images, np.random.default_rng(0), zoom_probability=1.0, zoom_range=(0.4, 0.4), keep_walls=True, levels=True,
-                   thin_walls_probability=1.0)
+                   zoom_thin_walls=1.0)
     for with_walls, thinned in zip(kept, thin):
         assert np.count_nonzero(with_walls == 0) == 32  # a whole wall line across the shrunk map
         assert np.count_nonzero(thinned == 0) <= 16  # at most half of it

@@ -97,7 +97,7 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,
             zoom_range: tuple[float, float] = (1.0, 1.0), keep_walls: bool = False, levels: bool = False,
             heat: np.ndarray | None = None, artefact_probability: float = 0.0,
-            artefact_rays: str = "single", thin_walls_probability: float = 0.0) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+            artefact_rays: str = "single", zoom_thin_walls: float = 0.0) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Each image turned by a random multiple of 90° and flipped with probability ½ (the dihedral group).
 
     With ``zoom_probability`` the image is also shrunk by a factor drawn from ``zoom_range`` and put
@@ -105,7 +105,7 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
     how much of the image a map fills says how large the known part is; zooming out breaks that cue,
     which otherwise tells buildings apart rather than explored maps from unexplored ones. With
     ``levels`` the shrunk image is snapped back to the three grey levels, like the model inputs.
-    With ``thin_walls_probability`` a shrunk image is averaged without ``keep_walls``, so its walls thin
+    With ``zoom_thin_walls`` a shrunk image is averaged without ``keep_walls``, so its walls thin
     and break as in the published images of large maps; the same map must read the same drawn either way.
     ``heat`` (aligned with ``images``) gets the same turns, flips and zoom and is returned beside them;
     the random draws do not depend on it. With ``artefact_probability`` the image then gets the specks
@@ -122,7 +122,8 @@ def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: floa
         if rng.random() < zoom_probability:
             side = max(8, int(round(size * rng.uniform(*zoom_range))))
             top, left = (int(rng.integers(size - side + 1)) for _ in range(2))
-            thin = thin_walls_probability > 0 and rng.random() < thin_walls_probability
+            # drawn only when asked for, so recipes without the option keep their random stream
+            thin = zoom_thin_walls > 0 and rng.random() < zoom_thin_walls
             small = shrink(np.ascontiguousarray(layers[0]), (side, side), keep_walls and not thin)
             canvas = np.full_like(layers[0], UNKNOWN_GREY)
             canvas[top : top + side, left : left + side] = snap_levels(small) if levels else small
