@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from explorekit.nn.render import frame_map_image, read_map_image
-from training.artefacts import draw_artefacts
+from training.artefacts import MIXED_FAN_SHARE, draw_artefacts
 from training.buildings import buildings_of
 from training.data import augment
 
@@ -101,6 +101,17 @@ def test_ray_fans_reach_far_into_the_unknown_and_open_only_a_few_windows():
     assert max(reach) > 0.1 * image.shape[0] and np.median(reach) > np.median(single_reach)
     with pytest.raises(ValueError, match="rays='beams'"):
         draw_artefacts(image, np.random.default_rng(0), rays="beams")
+
+
+def test_mixed_rays_draw_fans_on_some_images_and_lone_rays_on_the_others():
+    image = _published_map()
+    styles = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        style = "fans" if rng.random() < MIXED_FAN_SHARE else "single"
+        assert np.array_equal(draw_artefacts(image, np.random.default_rng(seed), rays="mixed"), draw_artefacts(image, rng, rays=style))
+        styles.append(style)
+    assert 5 <= styles.count("fans") <= 15
 
 
 def test_augment_draws_artefacts_on_the_given_share_of_images():

@@ -10,6 +10,8 @@ The rays come in two styles. ``single``: lone rays in random directions, walls l
 what the real runs show through windows and open doors, a fan of rays from one point of the known map's
 outer border (an opening, or a window that the fan clears in an outer wall) spreading over a few
 degrees, pointing away from the known map and reaching far into the unknown (the LiDAR's range).
+``mixed`` draws one of the two per image, fans with probability ``MIXED_FAN_SHARE``: fans on half the
+images that ``fans`` puts them on, the rest keeping the lone rays.
 The `not-explored` Grad-CAM of a classifier trained without them lights up on such fans in the real
 runs' last snapshots, which are explored.
 """
@@ -25,7 +27,8 @@ OCCUPIED_SPECKS = (0.0, 0.03)   # share of free pixels turned occupied
 UNKNOWN_SPECKS = (0.0, 0.02)    # share of free pixels turned unknown
 RAYS = (0, 8)                   # free rays per image (style single)
 RAY_LENGTH = (0.02, 0.15)       # ray length, share of the image side (style single)
-RAY_STYLES = ("single", "fans")
+RAY_STYLES = ("single", "fans", "mixed")
+MIXED_FAN_SHARE = 0.5        # style mixed: share of images whose rays come as fans
 FANS = (0, 4)                   # fans per image
 FAN_RAYS = (3, 24)              # rays per fan
 FAN_SPREAD_DEG = (2.0, 25.0)    # angle a fan spans
@@ -39,6 +42,8 @@ def draw_artefacts(image: np.ndarray, rng: np.random.Generator, rays: str = "sin
     """A copy of a three-level map image (0 / 205 / 254) with specks and free rays (style ``rays``) drawn at random densities."""
     if rays not in RAY_STYLES:
         raise ValueError(f"rays={rays!r}: expected one of {RAY_STYLES}")
+    if rays == "mixed":
+        rays = "fans" if rng.random() < MIXED_FAN_SHARE else "single"
     out = image.copy()
     free_rows, free_cols = np.nonzero(image == FREE_GREY)
     if free_rows.size == 0:

@@ -29,7 +29,7 @@ zoom_probability: 0.5      # share of training images shrunk onto an unknown can
 zoom_range: [0.5, 1.0]     # their scale factor
 zoom_thin_walls: 0.0       # share of them averaged without keeping every wall pixel: thin, broken walls as in the published images
 artefact_probability: 0.0  # share of training images given the specks and free rays of real SLAM maps (training.artefacts)
-artefact_rays: single      # single: lone rays in random directions | fans: fans of rays aimed away from the known map, as through windows
+artefact_rays: single      # single: lone rays in random directions | fans: fans of rays aimed away from the known map, as through windows | mixed: one of the two per image
 pretrained: null           # a local EfficientNet-B1 state dict; never downloaded
 pretrained_head: false     # keep the pretrained file's 2-class head (continuing an earlier stage) instead of a fresh one
 device: auto               # auto: CUDA when present
