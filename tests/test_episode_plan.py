@@ -1,5 +1,7 @@
 """The episode plan of dataset generation: noisy runs from ``realism``, then clean runs on the simulator's LiDAR."""
 
+from collections import Counter
+
 import pytest
 
 from explorekit.validation import ConfigError
@@ -40,3 +42,12 @@ def test_noisy_runs_draw_their_lidar_within_the_realism_ranges():
 def test_a_bad_run_count_is_named(key, value):
     with pytest.raises(ConfigError, match=rf"splits\.train\.{key}="):
         _plan(**{key: value})
+
+
+def test_the_sim9c_config_plans_the_88_noisy_episodes_of_the_model_card():
+    plan = plan_episodes(load_config("generate_sim9c", []))
+    kinds = Counter((e.building.split, e.building.kind) for e in plan)
+    assert kinds == {("train", "procedural"): 60, ("train", "kth"): 4, ("train", "kth_tile"): 14,
+                     ("val", "procedural"): 9, ("val", "kth"): 1}
+    assert all(e.lidar and e.slam for e in plan)  # no clean-LiDAR runs, SLAM error on every one
+    assert {e.building.building_id for e in plan if e.building.kind == "kth" and e.building.split == "val"} == {"kth_50037764_PLAN1"}
