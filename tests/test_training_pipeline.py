@@ -16,11 +16,12 @@ from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint
 from explorekit.validation import ConfigError
 from training.combine import combine
 from training.conf_io import load_config
-from training.data import DatasetError
+from training.data import DatasetError, load_split
 from training.evaluate import EvaluationError, evaluate_termination
 from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.labels import LABEL_RULE_VERSION
+from training.recalibrate import main as recalibrate_main
 from training.refit import main as refit_main
 from training.soup import main as soup_main
 from training.soup import trained_head
@@ -197,6 +198,21 @@ def test_a_stage_continues_from_an_earlier_one_with_its_head_or_a_fresh_one(trai
         _train(dataset, tmp_path / "headless", f"pretrained={headless}", "pretrained_head=true")
 
 
+def test_frozen_batch_norm_keeps_the_loaded_statistics_while_the_weights_learn(trained, dataset, tmp_path):
+    out, _ = trained
+    earlier = torch.load(out / "best_weights.pt", weights_only=True)
+    start = (f"pretrained={out / 'best_weights.pt'}", "pretrained_head=true", "lr=1e-3")
+    frozen = load_checkpoint(_train(dataset, tmp_path / "frozen", *start, "batch_norm=frozen")).module.state_dict()
+    followed = load_checkpoint(_train(dataset, tmp_path / "followed", *start)).module.state_dict()
+    stats = [name for name in earlier if name.endswith(("running_mean", "running_var"))]
+    assert stats and all(torch.equal(frozen[name], earlier[name]) for name in stats)
+    assert not all(torch.equal(followed[name], earlier[name]) for name in stats)
+    for learnt in ("classifier.1.weight", "features.8.1.weight"):  # the head, and the last BatchNorm's scale
+        assert not torch.allclose(frozen[learnt], earlier[learnt], atol=1e-4, rtol=0)
+    with pytest.raises(ConfigError, match="batch_norm"):
+        _train(dataset, tmp_path / "bad", "batch_norm=fixed")
+
+
 def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):
     other = tmp_path / "other"
     shutil.copytree(dataset, other)
@@ -281,3 +297,46 @@ def test_a_soup_averages_the_trained_heads_and_refuses_models_that_read_their_in
     assert "differ in input_size" in capsys.readouterr().err
     assert soup_main([str(checkpoint), str(other), "--weight", "1.5", "--out", str(tmp_path / "bad.pt")]) == 2
     assert "must be in [0, 1]" in capsys.readouterr().err
+
+
+def test_recalibration_sets_batch_norm_statistics_on_train_images_and_can_read_the_model_at_another_size(trained, dataset,
+                                                                                                        tmp_path, capsys):
+    _, checkpoint = trained
+    out = tmp_path / "recal.pt"
+    assert recalibrate_main([str(checkpoint), str(dataset), "--images", "6", "--out", str(out)]) == 0
+    assert "no operating point yet" in capsys.readouterr().out
+    before, after = load_checkpoint(checkpoint), load_checkpoint(out)
+    done = after.metadata.metrics["batch_norm_recalibration"]
+    assert "operating_point" not in after.metadata.metrics and done["images"] == 6 and done["layers"] > 0
+    # the first BatchNorm's running mean is now the channel mean of the stem convolution over those images
+    rows = [r for r in _rows(dataset) if r["split"] == "train"]
+    render = before.metadata.render
+    images = load_split(dataset, rows, "train", before.input_size, 6, render["interpolation"], render["margin_fraction"]).images
+    with torch.no_grad():
+        stem = before.module.features[0][0](preprocess_batch(before, images, torch.device("cpu")))
+    torch.testing.assert_close(after.module.features[0][1].running_mean, stem.mean(dim=(0, 2, 3)), atol=2e-3, rtol=2e-3)
+    assert not torch.equal(after.module.features[0][1].running_mean, before.module.features[0][1].running_mean)
+    moved = [name for name, tensor in before.module.state_dict().items()
+             if "running" not in name and "num_batches" not in name and name != "classifier.1.bias"
+             and not torch.allclose(tensor.float(), after.module.state_dict()[name].float(), atol=1e-3)]
+    assert moved == []
+    wider = tmp_path / "wider.pt"
+    size = before.input_size * 2
+    assert recalibrate_main([str(checkpoint), str(dataset), "--images", "4", "--input-size", str(size), "--output-stride", "16",
+                             "--out", str(wider)]) == 0
+    read = load_checkpoint(wider)
+    assert (read.input_size, read.metadata.output_stride, read.cam_grid) == (size, 16, size // 16)
+    assert 0.0 <= read.p_explored(np.full((size, size), 205, dtype=np.uint8)) <= 1.0
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [(["--images", "1"], "at least 2 images"), (["--images", "4", "--sources", "published"], "holds only ['all']"),
+     (["--images", "4", "--output-stride", "8"], "not one of"), (["--images", "4", "--same"], "checkpoint itself")],
+)
+def test_recalibration_refuses_bad_inputs(trained, dataset, tmp_path, capsys, args, match):
+    _, checkpoint = trained
+    out = checkpoint if "--same" in args else tmp_path / "out.pt"
+    assert recalibrate_main([str(checkpoint), str(dataset), *[a for a in args if a != "--same"], "--out", str(out)]) == 2
+    assert match in capsys.readouterr().err
+    assert not (tmp_path / "out.pt").exists()

@@ -69,6 +69,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("save_every_steps", cfg["save_every_steps"], low=1, integer=True)
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "episode", "none"))
+    check_choice("batch_norm", cfg["batch_norm"], ("train", "frozen"))
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
@@ -411,7 +412,7 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
 
     cfg, batch, steps, first = session.cfg, session.batch, session.steps_per_epoch, progress.step_in_epoch
     order = np.random.default_rng([int(cfg["seed"]), progress.epoch]).permutation(len(session.splits["train"].labels))
-    session.model.train()
+    train_mode(session.model, str(cfg["batch_norm"]))
     bar = tqdm(range(first, steps), desc=f"epoch {progress.epoch + 1}/{cfg['epochs']}", unit="step",
                disable=not cfg["progress"], initial=first, total=steps)
     t0 = time.perf_counter()
@@ -435,6 +436,18 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
     return running, out_of_time
 
 
+def train_mode(model: torch.nn.Module, batch_norm: str) -> torch.nn.Module:
+    """``model`` in training mode; with ``batch_norm="frozen"`` its BatchNorms stay in eval mode, normalising with the
+    statistics they were loaded with while their scale and shift still learn. At batch 8 the batch statistics of
+    500 px maps are noisy, and running statistics that follow them (momentum 0.1) swing the val loss between epochs."""
+    model.train()
+    if batch_norm == "frozen":
+        for module in model.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.eval()
+    return model
+
+
 def _select_sources(cfg: dict[str, Any]) -> list[str] | None:
     return None if cfg["select_sources"] is None else [str(name) for name in cfg["select_sources"]]
 
@@ -445,7 +458,7 @@ def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> No
     cfg, device, classifier, val_split = session.cfg, session.device, session.classifier, session.splits["val"]
     val_p = predict(classifier, val_split.images, session.batch, device, autocast(cfg, device))
     val_loss, source_losses = validation_losses(val_p, val_split, session.criterion, device, _select_sources(cfg))
-    session.model.train()
+    train_mode(session.model, str(cfg["batch_norm"]))
     record = {"epoch": progress.epoch + 1, "step": progress.global_step, "train_loss": running[0] / max(1, running[2]),
               "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss,
               "val_accuracy": float(np.mean((val_p >= 0.5) == (val_split.labels == 1))),
