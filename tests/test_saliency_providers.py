@@ -79,7 +79,8 @@ def test_gradcam_fast_and_library_paths_agree(checkpoint, grids) -> None:
     assert fast.uses_fast_path and not library.uses_fast_path
     a, b = fast.compute(grids[0]), library.compute(grids[0])
     assert np.abs(a.heat - b.heat).max() < 1e-4
-    assert a.p_explored == pytest.approx(b.p_explored, abs=1e-6)
+    # the fast path folds BatchNorm into the convolutions: the same network up to fp32 rounding
+    assert a.p_explored == pytest.approx(b.p_explored, abs=1e-5)
 
 
 def test_auto_falls_back_to_the_library_off_the_last_block_and_fast_refuses(checkpoint) -> None:

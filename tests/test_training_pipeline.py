@@ -307,7 +307,7 @@ def test_recalibration_sets_batch_norm_statistics_on_train_images_and_can_read_t
     assert "no operating point yet" in capsys.readouterr().out
     before, after = load_checkpoint(checkpoint), load_checkpoint(out)
     done = after.metadata.metrics["batch_norm_recalibration"]
-    assert "operating_point" not in after.metadata.metrics and done["images"] == 6 and done["layers"] > 0
+    assert "operating_point" not in after.metadata.metrics and done["images"] == 6
     # the first BatchNorm's running mean is now the channel mean of the stem convolution over those images
     rows = [r for r in _rows(dataset) if r["split"] == "train"]
     render = before.metadata.render

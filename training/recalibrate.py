@@ -5,14 +5,14 @@
 ``--input-size`` / ``--output-stride`` when given, and sets every BatchNorm's running mean and variance to
 their average over those images; weights are untouched.
 
-Two things make the running statistics a training run leaves a poor fit for the maps a model is
+Two things can make the running statistics a training run leaves a poor fit for the maps a model is
 judged on. Fine-tuning at batch 8 updates them with momentum 0.1, so they follow the last few dozen
-augmented images, and the val loss of stage 18 (``training/MODEL_CARD.md``) swung by a factor of three
-between epochs. And a network read at another resolution than it was trained at sees other activation
-statistics (the train-test resolution discrepancy, Touvron et al. 2019, FixRes), which is what reading the
-256 px stage 14b at the paper's 500 px does. Re-estimating the statistics costs one forward pass per
-image. The folded operating point is taken out of the head, as ``training.soup`` does; ``training.refit``
-then sets it on the val split.
+augmented images; and a network read at another resolution than it was trained at sees other
+activation statistics (the train-test resolution discrepancy, Touvron et al. 2019, FixRes), as when the
+256 px stage 14b is read at the paper's 500 px. Re-estimating the statistics costs one forward pass per
+image; on this project's published maps it has not helped yet (``training/MODEL_CARD.md``, stage 19).
+The folded operating point is taken out of the head, as ``training.soup`` does; ``training.refit`` then
+sets it on the val split.
 """
 
 from __future__ import annotations
@@ -23,12 +23,20 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
-from explorekit.nn.model import OUTPUT_STRIDES, CheckpointError, Classifier, build_model, load_checkpoint, save_checkpoint
+from explorekit.nn.model import (
+    OUTPUT_STRIDES,
+    CheckpointError,
+    Classifier,
+    build_model,
+    calibrate_batch_norm,
+    load_checkpoint,
+    save_checkpoint,
+)
 from training.data import DatasetError, load_split, read_manifest
 from training.operating_point import row_sources
+from training.refit import stored_half
 from training.soup import trained_head
 from training.train import preprocess_batch
 
@@ -47,28 +55,6 @@ def retarget(classifier: Classifier, input_size: int | None, output_stride: int 
     model = build_model(len(metadata.class_names), stride)
     model.load_state_dict(classifier.module.state_dict(), strict=True)
     return Classifier(module=model.eval(), metadata=metadata, weights_sha256=classifier.weights_sha256, path=classifier.path)
-
-
-def estimate_batch_norm(classifier: Classifier, images: np.ndarray, batch_size: int = BATCH_SIZE) -> int:
-    """Set every BatchNorm's running statistics of ``classifier`` to their average over ``images``; returns
-    how many BatchNorm layers were set. Only the BatchNorms run in training mode, so stochastic depth
-    and dropout stay off and every image passes the whole network."""
-    module = classifier.module.eval()
-    norms = [m for m in module.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
-    momenta = [m.momentum for m in norms]
-    for norm in norms:
-        norm.reset_running_stats()
-        norm.momentum = None  # a cumulative average over every batch
-        norm.train()
-    try:
-        with torch.no_grad():
-            for start in range(0, len(images), batch_size):
-                module(preprocess_batch(classifier, images[start : start + batch_size], CPU))
-    finally:
-        for norm, momentum in zip(norms, momenta):
-            norm.momentum = momentum
-        module.eval()
-    return len(norms)
 
 
 def recalibrate(checkpoint: Path, dataset: Path, images: int, out: Path, sources: list[str] | None = None,
@@ -98,15 +84,16 @@ def recalibrate(checkpoint: Path, dataset: Path, images: int, out: Path, sources
         raise DatasetError(f"data set {dataset} has no train images to estimate BatchNorm statistics on")
     split = load_split(dataset, train_rows, "train", classifier.input_size, images, str(render.get("interpolation", "levels")),
                        float(render["margin_fraction"]), workers)
-    layers = estimate_batch_norm(classifier, split.images)
+    calibrate_batch_norm(classifier.module, (preprocess_batch(classifier, split.images[start : start + BATCH_SIZE], CPU)
+                                             for start in range(0, len(split.images), BATCH_SIZE)))
     metrics = {k: v for k, v in classifier.metadata.metrics.items() if k not in ("operating_point", "val", "test", "val_by_source")}
     metrics["batch_norm_recalibration"] = {
         "from": checkpoint.name, "weights_sha256": classifier.weights_sha256, "dataset": dataset.name,
-        "images": len(split.images), "sources": sorted(set(row_sources(split.rows))), "layers": layers,
+        "images": len(split.images), "sources": sorted(set(row_sources(split.rows))),
         "input_size": classifier.input_size, "output_stride": classifier.metadata.output_stride,
     }
-    half = any(t.dtype == torch.float16 for t in torch.load(checkpoint, map_location="cpu", weights_only=True)["state_dict"].values())
-    save_checkpoint(out, classifier.module.half() if half else classifier.module, replace(classifier.metadata, metrics=metrics))
+    module = classifier.module.half() if stored_half(checkpoint) else classifier.module
+    save_checkpoint(out, module, replace(classifier.metadata, metrics=metrics))
     return metrics
 
 
@@ -126,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     done = metrics["batch_norm_recalibration"]
-    print(f"{args.out}: {done['layers']} BatchNorm layers set on {done['images']} train images of {', '.join(done['sources'])} "
+    print(f"{args.out}: BatchNorm statistics set on {done['images']} train images of {', '.join(done['sources'])} "
           f"at {done['input_size']} px, stride {done['output_stride']}; no operating point yet (python -m training.refit)")
     return 0
 

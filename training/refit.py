@@ -73,12 +73,13 @@ def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: P
     test = split("test")
     if len(test.labels):
         metrics["test"] = binary_metrics(test.labels, predict(classifier, test.images, BATCH_SIZE, CPU))
-    half = _stored_half(checkpoint)
+    half = stored_half(checkpoint)
     save_checkpoint(out, classifier.module.half() if half else classifier.module, replace(meta, metrics=metrics))
     return metrics
 
 
-def _stored_half(checkpoint: Path) -> bool:
+def stored_half(checkpoint: Path) -> bool:
+    """Whether ``checkpoint`` stores its weights as fp16, so that a model derived from it is written the same way."""
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)["state_dict"]
     return any(t.dtype == torch.float16 for t in state.values())
 

@@ -438,8 +438,8 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
 
 def train_mode(model: torch.nn.Module, batch_norm: str) -> torch.nn.Module:
     """``model`` in training mode; with ``batch_norm="frozen"`` its BatchNorms stay in eval mode, normalising with the
-    statistics they were loaded with while their scale and shift still learn. At batch 8 the batch statistics of
-    500 px maps are noisy, and running statistics that follow them (momentum 0.1) swing the val loss between epochs."""
+    statistics they were loaded with while their scale and shift still learn: at small batches (8 at 500 px) the
+    batch statistics are noisy, and running statistics that follow them (momentum 0.1) forget the loaded ones."""
     model.train()
     if batch_norm == "frozen":
         for module in model.modules():

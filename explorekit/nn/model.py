@@ -26,6 +26,7 @@ import pickle
 import re
 import time
 import zipfile
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -178,23 +179,30 @@ def build_model(num_classes: int = len(CLASS_NAMES), output_stride: int = 32) ->
     return model
 
 
-def calibrate_batch_norm(model: torch.nn.Module, batch: torch.Tensor) -> torch.nn.Module:
-    """Set every BatchNorm's running statistics to those of ``batch`` (weights untouched); eval mode after.
+def calibrate_batch_norm(model: torch.nn.Module, batches: torch.Tensor | Iterable[torch.Tensor]) -> torch.nn.Module:
+    """Set every BatchNorm's running statistics to their average over ``batches`` (one input tensor, or an
+    iterable of them); weights untouched, eval mode after. Only the BatchNorms run in training mode, so
+    stochastic depth and dropout stay off and every input passes the whole network.
 
     An untrained EfficientNet keeps its initial statistics (mean 0, var 1) and its activations
     shrink to ~1e-13 through the blocks: CAMs fall below pytorch-grad-cam's ε and CPU arithmetic
-    slows down. Tests and benchmarks calibrate on a few map images to stay in a realistic regime.
+    slows down. Tests and benchmarks calibrate on a few map images to stay in a realistic regime;
+    ``training.recalibrate`` re-estimates a trained checkpoint's statistics on train images.
     """
     norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
     momenta = [m.momentum for m in norms]
+    model.eval()
     for norm in norms:
         norm.reset_running_stats()
-        norm.momentum = None  # cumulative average: one batch sets the statistics exactly
-    model.train()
-    with torch.no_grad():
-        model(batch)
-    for norm, momentum in zip(norms, momenta):
-        norm.momentum = momentum
+        norm.momentum = None  # a cumulative average over every batch
+        norm.train()
+    try:
+        with torch.no_grad():
+            for batch in [batches] if isinstance(batches, torch.Tensor) else batches:
+                model(batch)
+    finally:
+        for norm, momentum in zip(norms, momenta):
+            norm.momentum = momentum
     return model.eval()
 
 
