@@ -295,6 +295,17 @@ def test_a_soup_averages_the_trained_heads_and_refuses_models_that_read_their_in
     save_checkpoint(wider, c.module, replace(c.metadata, input_size=c.metadata.input_size * 2))
     assert soup_main([str(checkpoint), str(wider), "--out", str(tmp_path / "bad.pt")]) == 2
     assert "differ in input_size" in capsys.readouterr().err
+    # read at one size and stride, the same two average into a model that says it reads there
+    read_there = tmp_path / "read_there.pt"
+    size = c.metadata.input_size * 3 // 2
+    assert soup_main([str(checkpoint), str(wider), "--input-size", str(size), "--output-stride", "16", "--out", str(read_there)]) == 0
+    capsys.readouterr()
+    made = load_checkpoint(read_there)
+    assert (made.input_size, made.metadata.output_stride, made.cam_grid) == (size, 16, size // 16)
+    torch.testing.assert_close(made.module.state_dict()["features.0.0.weight"].float(), base["features.0.0.weight"], atol=2e-3, rtol=0)
+    assert soup_main([str(checkpoint), str(wider), "--input-size", str(size), "--output-stride", "8",
+                      "--out", str(tmp_path / "bad.pt")]) == 2
+    assert "output_stride=8 is not one of" in capsys.readouterr().err
     assert soup_main([str(checkpoint), str(other), "--weight", "1.5", "--out", str(tmp_path / "bad.pt")]) == 2
     assert "must be in [0, 1]" in capsys.readouterr().err
 

@@ -26,12 +26,10 @@ from typing import Any
 import torch
 
 from explorekit.nn.model import (
-    OUTPUT_STRIDES,
     CheckpointError,
-    Classifier,
-    build_model,
     calibrate_batch_norm,
     load_checkpoint,
+    read_at,
     save_checkpoint,
 )
 from training.data import DatasetError, load_split, read_manifest
@@ -42,19 +40,6 @@ from training.train import preprocess_batch
 
 BATCH_SIZE = 16
 CPU = torch.device("cpu")
-
-
-def retarget(classifier: Classifier, input_size: int | None, output_stride: int | None) -> Classifier:
-    """``classifier`` read at ``input_size`` and ``output_stride`` (each unchanged when ``None``): the same weights
-    in a network of that stride, with the metadata saying so. Its head must already be the trained one."""
-    size = input_size or classifier.metadata.input_size
-    stride = output_stride or classifier.metadata.output_stride
-    if stride not in OUTPUT_STRIDES:
-        raise ValueError(f"--output-stride {stride} is not one of {OUTPUT_STRIDES}")
-    metadata = replace(classifier.metadata, input_size=size, output_stride=stride)
-    model = build_model(len(metadata.class_names), stride)
-    model.load_state_dict(classifier.module.state_dict(), strict=True)
-    return Classifier(module=model.eval(), metadata=metadata, weights_sha256=classifier.weights_sha256, path=classifier.path)
 
 
 def recalibrate(checkpoint: Path, dataset: Path, images: int, out: Path, sources: list[str] | None = None,
@@ -71,7 +56,7 @@ def recalibrate(checkpoint: Path, dataset: Path, images: int, out: Path, sources
     if "margin_fraction" not in render:
         raise ValueError(f"checkpoint {checkpoint} frames its maps by metres (render {render}), not as a data set's images are")
     trained_head(classifier)
-    classifier = retarget(classifier, input_size, output_stride)
+    classifier = read_at(classifier, input_size, output_stride)
     rows = read_manifest(dataset)
     train_rows = [row for row in rows if row["split"] == "train"]
     available = sorted(set(row_sources(train_rows)))

@@ -19,10 +19,11 @@ from typing import Any
 
 import torch
 
-from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, save_checkpoint
+from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, read_at, save_checkpoint
 from training.operating_point import fold_margin
 
-# Metadata that must agree: a soup of models that read their input differently has no meaning.
+# Metadata that must agree once both are read at the requested size and stride: a soup of models that
+# encode, frame or label their input differently has no meaning.
 SAME_INPUT = ("architecture", "input_size", "class_names", "label_rule_version", "normalisation", "render", "encoding",
               "output_stride")
 
@@ -34,14 +35,19 @@ def trained_head(classifier: Classifier) -> dict[str, torch.Tensor]:
     return {name: tensor.detach().float().clone() for name, tensor in classifier.module.state_dict().items()}
 
 
-def soup(first: Path, second: Path, weight: float, out: Path) -> dict[str, Any]:
+def soup(first: Path, second: Path, weight: float, out: Path, input_size: int | None = None,
+         output_stride: int | None = None) -> dict[str, Any]:
     """Write ``weight`` · ``first`` + (1 − ``weight``) · ``second`` to ``out`` (``first``'s metadata, no operating
-    point, the soup recorded in its metrics); returns those metrics. Raises ``ValueError`` naming what differs."""
+    point, the soup recorded in its metrics); returns those metrics. Raises ``ValueError`` naming what differs.
+
+    With ``input_size`` and ``output_stride`` both checkpoints are read there first (``read_at``), so two
+    fine-tunes of one lineage at different resolutions (a 256 px stride-16 stage and its 500 px stride-32
+    continuation) average into a model read at a third; the weights have the same shapes at every reading."""
     if not 0.0 <= weight <= 1.0:
         raise ValueError(f"--weight {weight} must be in [0, 1] (the share of the first checkpoint)")
     if out.resolve() in (first.resolve(), second.resolve()):
         raise ValueError(f"--out {out} is one of the checkpoints averaged; write the soup beside them")
-    a, b = load_checkpoint(first), load_checkpoint(second)
+    a, b = (read_at(load_checkpoint(path), input_size, output_stride) for path in (first, second))
     differ = [key for key in SAME_INPUT if getattr(a.metadata, key) != getattr(b.metadata, key)]
     if differ:
         raise ValueError(f"{first} and {second} differ in {', '.join(differ)}: "
@@ -63,9 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("second", type=Path)
     parser.add_argument("--weight", type=float, default=0.5, help="the share of the first checkpoint (default 0.5)")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--input-size", type=int, default=None, help="read both checkpoints at this input size (default: their own)")
+    parser.add_argument("--output-stride", type=int, default=None, help="and at this output stride (default: their own)")
     args = parser.parse_args(argv)
     try:
-        metrics = soup(args.first, args.second, args.weight, args.out)
+        metrics = soup(args.first, args.second, args.weight, args.out, args.input_size, args.output_stride)
     except (CheckpointError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -27,7 +27,7 @@ import re
 import time
 import zipfile
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -177,6 +177,17 @@ def build_model(num_classes: int = len(CLASS_NAMES), output_stride: int = 32) ->
         depthwise = model.features[_LAST_DOWNSAMPLING][0].block[1][0]
         depthwise.stride = (1, 1)
     return model
+
+
+def read_at(classifier: Classifier, input_size: int | None = None, output_stride: int | None = None) -> Classifier:
+    """``classifier``'s weights, head included as stored, in a network read at ``input_size`` and ``output_stride``
+    (each unchanged when ``None``), the metadata saying so: to measure or fine-tune a model at another resolution
+    (FixRes) without copying its weights by hand. Raises ``CheckpointError`` for a stride or size it cannot read."""
+    metadata = replace(classifier.metadata, input_size=input_size or classifier.metadata.input_size,
+                       output_stride=output_stride or classifier.metadata.output_stride)
+    model = build_model(len(metadata.class_names), metadata.output_stride)
+    model.load_state_dict(classifier.module.state_dict(), strict=True)
+    return Classifier(module=model.eval(), metadata=metadata, weights_sha256=classifier.weights_sha256, path=classifier.path)
 
 
 def calibrate_batch_norm(model: torch.nn.Module, batches: torch.Tensor | Iterable[torch.Tensor]) -> torch.nn.Module:
