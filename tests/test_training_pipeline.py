@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -14,6 +15,7 @@ import torch
 
 from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
+from training.acceptance import real_runs
 from training.combine import combine
 from training.conf_io import load_config
 from training.data import DatasetError, load_split
@@ -21,11 +23,14 @@ from training.evaluate import EvaluationError, evaluate_termination
 from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.labels import LABEL_RULE_VERSION
+from training.readings import main as readings_main
 from training.recalibrate import main as recalibrate_main
 from training.refit import main as refit_main
 from training.soup import main as soup_main
 from training.soup import trained_head
 from training.train import preprocess_batch, train
+
+REAL_RUNS = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences"
 
 
 @pytest.fixture(scope="module")
@@ -351,3 +356,30 @@ def test_recalibration_refuses_bad_inputs(trained, dataset, tmp_path, capsys, ar
     assert recalibrate_main([str(checkpoint), str(dataset), *[a for a in args if a != "--same"], "--out", str(out)]) == 2
     assert match in capsys.readouterr().err
     assert not (tmp_path / "out.pt").exists()
+
+
+def test_readings_measure_a_checkpoint_at_its_own_and_other_sizes(trained, dataset, tmp_path, capsys):
+    _, checkpoint = trained
+    own = load_checkpoint(checkpoint)
+    out = tmp_path / "readings.jsonl"
+    args = [str(checkpoint), "--at", f"{own.input_size}:{own.metadata.output_stride}", f"{own.input_size * 2}:16",
+            "--manifest", str(dataset / "manifest.csv"), "--real", str(REAL_RUNS), "--out", str(out)]
+    assert readings_main(args) == 0
+    capsys.readouterr()
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [(r["input_size"], r["output_stride"], r["cam_grid"]) for r in lines] == [
+        (own.input_size, own.metadata.output_stride, own.cam_grid), (own.input_size * 2, 16, own.input_size // 8)]
+    # the checkpoint's own reading orders the real runs exactly as training.acceptance does
+    assert lines[0]["real_runs_spearman"] == {run: round(r["spearman"], 4) for run, r in real_runs(own, REAL_RUNS).items()}
+    assert set(lines[0]["real_runs_spearman"]) == {"fr79", "intel", "maguayo"}
+    assert lines[0]["real_runs_spearman"] != lines[1]["real_runs_spearman"]
+    for reading in lines:
+        assert reading["val"]["false_explored_rate"] <= 0.03 and 0.0 <= reading["val"]["roc_auc"] <= 1.0
+
+
+@pytest.mark.parametrize(("args", "match"), [(["--at", "384"], "is not SIZE:STRIDE"), (["--at", "64:8"], "not one of"),
+                                             (["--at", "64:16", "--real", "nowhere"], "is not a folder")])
+def test_readings_refuse_bad_inputs(trained, dataset, capsys, args, match):
+    _, checkpoint = trained
+    assert readings_main([str(checkpoint), "--manifest", str(dataset / "manifest.csv"), *args]) == 2
+    assert match in capsys.readouterr().err
