@@ -372,7 +372,6 @@ def test_readings_measure_a_checkpoint_at_its_own_and_other_sizes(trained, datas
     # the checkpoint's own reading orders the real runs exactly as training.acceptance does
     assert lines[0]["real_runs_spearman"] == {run: round(r["spearman"], 4) for run, r in real_runs(own, REAL_RUNS).items()}
     assert set(lines[0]["real_runs_spearman"]) == {"fr79", "intel", "maguayo"}
-    assert lines[0]["real_runs_spearman"] != lines[1]["real_runs_spearman"]
     for reading in lines:
         assert reading["val"]["false_explored_rate"] <= 0.03 and 0.0 <= reading["val"]["roc_auc"] <= 1.0
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from explorekit.nn.model import CLASS_NAMES, CheckpointError, load_checkpoint, read_at
+from explorekit.nn.model import CLASS_NAMES, CheckpointError, Classifier, load_checkpoint, read_at
 from training.acceptance import real_runs
 from training.metrics import binary_metrics
 from training.operating_point import lowest_threshold
@@ -54,18 +54,17 @@ def val_maps(manifest: Path) -> tuple[list[Path], np.ndarray]:
     return [manifest.parent / row["path"] for row in rows], labels
 
 
-def measure_reading(checkpoint: Path, size: int, stride: int, manifest: Path, real: Path | None,
-                    max_false_explored: float) -> dict[str, Any]:
-    """One checkpoint read at ``size`` / ``stride``: the val figures at its val operating point and each real run's ρ."""
-    classifier = read_at(load_checkpoint(checkpoint), size, stride)
-    paths, labels = val_maps(manifest)
-    p = p_explored(classifier, frame_files(classifier, paths).images)
+def measure_reading(classifier: Classifier, size: int, stride: int, paths: list[Path], labels: np.ndarray,
+                    real: Path | None, max_false_explored: float) -> dict[str, Any]:
+    """``classifier`` read at ``size`` / ``stride``: the val figures at its val operating point and each real run's ρ."""
+    read = read_at(classifier, size, stride)
+    p = p_explored(read, frame_files(read, paths).images)
     figures = binary_metrics(labels, p, lowest_threshold(labels, p, max_false_explored))
-    out: dict[str, Any] = {"checkpoint": str(checkpoint), "weights_sha256": classifier.weights_sha256, "input_size": size,
-                           "output_stride": stride, "cam_grid": classifier.cam_grid,
+    out: dict[str, Any] = {"weights_sha256": classifier.weights_sha256, "input_size": size, "output_stride": stride,
+                           "cam_grid": read.cam_grid,
                            "val": {key: figures[key] for key in ("n", "roc_auc", "accuracy", "false_explored_rate")}}
     if real is not None:
-        out["real_runs_spearman"] = {run: round(result["spearman"], 4) for run, result in real_runs(classifier, real).items()}
+        out["real_runs_spearman"] = {run: round(result["spearman"], 4) for run, result in real_runs(read, real).items()}
     return out
 
 
@@ -84,9 +83,12 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--manifest {args.manifest} is not a file")
         if args.real is not None and not args.real.is_dir():
             raise ValueError(f"--real {args.real} is not a folder")
+        paths, labels = val_maps(args.manifest)
         for checkpoint in args.checkpoints:
+            classifier = load_checkpoint(checkpoint)
             for size, stride in readings:
-                line = json.dumps(measure_reading(checkpoint, size, stride, args.manifest, args.real, args.max_false_explored))
+                figures = measure_reading(classifier, size, stride, paths, labels, args.real, args.max_false_explored)
+                line = json.dumps({"checkpoint": str(checkpoint), **figures})
                 print(line, flush=True)
                 if args.out is not None:
                     with args.out.open("a") as handle:

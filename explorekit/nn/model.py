@@ -182,9 +182,12 @@ def build_model(num_classes: int = len(CLASS_NAMES), output_stride: int = 32) ->
 def read_at(classifier: Classifier, input_size: int | None = None, output_stride: int | None = None) -> Classifier:
     """``classifier``'s weights, head included as stored, in a network read at ``input_size`` and ``output_stride``
     (each unchanged when ``None``), the metadata saying so: to measure or fine-tune a model at another resolution
-    (FixRes) without copying its weights by hand. Raises ``CheckpointError`` for a stride or size it cannot read."""
+    (FixRes) without copying its weights by hand; ``classifier`` itself when neither changes. Raises
+    ``CheckpointError`` for a stride or size it cannot read."""
     metadata = replace(classifier.metadata, input_size=input_size or classifier.metadata.input_size,
                        output_stride=output_stride or classifier.metadata.output_stride)
+    if metadata == classifier.metadata:
+        return classifier
     model = build_model(len(metadata.class_names), metadata.output_stride)
     model.load_state_dict(classifier.module.state_dict(), strict=True)
     return Classifier(module=model.eval(), metadata=metadata, weights_sha256=classifier.weights_sha256, path=classifier.path)
