@@ -164,6 +164,8 @@ def test_gpu_options_are_checked_on_a_cpu(dataset, tmp_path):
         _train(dataset, tmp_path / "rays", "artefact_rays=beams")
     with pytest.raises(ConfigError, match="zoom_thin_walls"):
         _train(dataset, tmp_path / "thin", "zoom_thin_walls=1.5")
+    with pytest.raises(ConfigError, match="speck_fraction"):
+        _train(dataset, tmp_path / "specks", "speck_fraction=0.01")
 
 
 def test_batched_preprocessing_equals_the_classifier_s_own(trained, dataset):
@@ -257,6 +259,21 @@ def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset
     report = evaluate_termination(dataset / "val", out, tmp_path / "eval")
     assert report.metrics["accuracy"] == pytest.approx(meta.metrics["val"]["accuracy"])
     assert report.metrics["false_explored_rate"] == 0.0
+
+
+def test_refit_with_a_speck_fraction_writes_a_checkpoint_that_reads_every_map_with_it(trained, dataset, tmp_path, capsys):
+    _, checkpoint = trained
+    out = tmp_path / "specks.pt"
+    assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0.1", "--speck-fraction", "0.001",
+                       "--out", str(out)]) == 0
+    meta = load_checkpoint(out).metadata
+    assert meta.render["speck_fraction"] == 0.001 and load_checkpoint(checkpoint).metadata.render.get("speck_fraction", 0.0) == 0.0
+    # the val figures refit stored are those of the maps as the written checkpoint frames them
+    report = evaluate_termination(dataset / "val", out, tmp_path / "eval")
+    assert report.metrics["accuracy"] == pytest.approx(meta.metrics["val"]["accuracy"])
+    assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0.1", "--speck-fraction", "0.5",
+                       "--out", str(tmp_path / "bad.pt")]) == 2
+    assert "--speck-fraction" in capsys.readouterr().err and not (tmp_path / "bad.pt").exists()
 
 
 @pytest.mark.parametrize(

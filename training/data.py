@@ -64,7 +64,8 @@ def generation_config(dataset: Path) -> dict[str, Any]:
 
 
 def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,
-               interpolation: str = "levels", margin_fraction: float = 0.1, workers: int = 1, heat: bool = False) -> SplitData:
+               interpolation: str = "levels", margin_fraction: float = 0.1, workers: int = 1, heat: bool = False,
+               speck_fraction: float = 0.0) -> SplitData:
     """The images of ``split`` framed at ``size`` × ``size`` (``render.frame_map_image``); at most ``max_images`` (evenly spaced).
 
     With ``heat``, each row's ``saliency`` image (a heat map over the whole map image, any size) is
@@ -79,7 +80,7 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
 
     def read(i: int) -> None:
         grey = read_map_image(dataset / chosen[i]["path"])
-        framed = frame_map_image(grey, size, margin_fraction, interpolation)  # type: ignore[arg-type]
+        framed = frame_map_image(grey, size, margin_fraction, interpolation, speck_fraction)  # type: ignore[arg-type]
         images[i] = framed.image
         if heats is not None and chosen[i].get("saliency"):
             source = cv2.resize(read_map_image(dataset / chosen[i]["saliency"]), grey.shape[::-1], interpolation=cv2.INTER_LINEAR)

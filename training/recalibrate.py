@@ -68,7 +68,8 @@ def recalibrate(checkpoint: Path, dataset: Path, images: int, out: Path, sources
     if not train_rows:
         raise DatasetError(f"data set {dataset} has no train images to estimate BatchNorm statistics on")
     split = load_split(dataset, train_rows, "train", classifier.input_size, images, str(render.get("interpolation", "levels")),
-                       float(render["margin_fraction"]), workers)
+                       float(render["margin_fraction"]), workers,
+                       speck_fraction=float(render.get("speck_fraction", 0.0)))
     calibrate_batch_norm(classifier.module, (preprocess_batch(classifier, split.images[start : start + BATCH_SIZE], CPU)
                                              for start in range(0, len(split.images), BATCH_SIZE)))
     metrics = {k: v for k, v in classifier.metadata.metrics.items() if k not in ("operating_point", "val", "test", "val_by_source")}

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from explorekit.nn.model import CheckpointError, load_checkpoint, save_checkpoint
+from explorekit.nn.specks import check_speck_fraction
 from training.data import DatasetError, SplitData, load_split, read_manifest
 from training.metrics import binary_metrics
 from training.operating_point import fold_margin, row_sources, strictest_threshold
@@ -32,22 +33,31 @@ CPU = torch.device("cpu")
 
 
 def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: Path, sources: list[str] | None = None,
-          workers: int = 2) -> dict[str, Any]:
+          workers: int = 2, speck_fraction: float | None = None) -> dict[str, Any]:
     """Write ``checkpoint`` with its operating point set on ``dataset``'s val split (its ``sources``, all when
-    ``None``) to ``out``; returns the new metrics, with the val metrics of every source."""
+    ``None``) to ``out``; returns the new metrics, with the val metrics of every source.
+
+    ``speck_fraction`` (when given) replaces the checkpoint's own (``explorekit.nn.specks``): the maps are
+    read with it, and ``out`` reads every map with it.
+    """
     if not 0.0 <= max_val_false_explored <= 1.0:
         raise ValueError(f"max_val_false_explored={max_val_false_explored} must be in [0, 1]")
     if out.resolve() == checkpoint.resolve():
         raise ValueError(f"--out {out} is the checkpoint itself; write the refitted model beside it")
     classifier = load_checkpoint(checkpoint)
     meta, rows = classifier.metadata, read_manifest(dataset)
-    render = meta.render or {}
+    render = dict(meta.render or {})
+    if speck_fraction is not None:
+        check_speck_fraction("--speck-fraction", speck_fraction)
+        render["speck_fraction"] = speck_fraction
+        meta = replace(meta, render=render)
     if "margin_fraction" not in render:
         raise ValueError(f"checkpoint {checkpoint} frames its maps by metres (render {render}), not as a data set's images are")
 
     def split(name: str) -> SplitData:
         return load_split(dataset, rows, name, meta.input_size, None, str(render.get("interpolation", "levels")),
-                          float(render["margin_fraction"]), workers)
+                          float(render["margin_fraction"]), workers,
+                          speck_fraction=float(render.get("speck_fraction", 0.0)))
 
     val = split("val")
     sources_of_rows = np.array(row_sources(val.rows))
@@ -91,9 +101,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-val-false-explored", type=float, required=True)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--sources", nargs="+", default=None, help="the val sources that set the threshold (default: all)")
+    parser.add_argument("--speck-fraction", type=float, default=None,
+                        help="read maps with this speck fraction instead of the checkpoint's (explorekit.nn.specks)")
     args = parser.parse_args(argv)
     try:
-        metrics = refit(args.checkpoint, args.dataset, args.max_val_false_explored, args.out, args.sources)
+        metrics = refit(args.checkpoint, args.dataset, args.max_val_false_explored, args.out, args.sources,
+                        speck_fraction=args.speck_fraction)
     except (CheckpointError, DatasetError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

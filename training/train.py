@@ -37,6 +37,7 @@ from explorekit.nn.model import (
     configure_torch_threads,
     save_checkpoint,
 )
+from explorekit.nn.specks import check_speck_fraction
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
@@ -81,6 +82,7 @@ def validate(cfg: dict[str, Any]) -> None:
     check_choice("downscale", cfg["downscale"], ("area", "walls", "levels"))
     check_choice("output_stride", cfg["output_stride"], OUTPUT_STRIDES)
     check_range("margin_fraction", cfg["margin_fraction"], low=0.0, high=10.0)
+    check_speck_fraction("speck_fraction", cfg["speck_fraction"])
     check_choice("encoding", cfg["encoding"], ENCODINGS)
     low, high = cfg["zoom_range"]
     if not 0.1 <= low <= high <= 1.0:
@@ -276,7 +278,8 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
                            f"reference heat maps, but no train row of "
                            f"{dataset / 'manifest.csv'} names one (column 'saliency', as training.published writes); set them to 0")
     splits = {name: load_split(dataset, rows, name, int(cfg["input_size"]), cfg.get(f"max_{name}_images"), str(cfg["downscale"]),
-                               float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=bool(distilled) and name == "train")
+                               float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=bool(distilled) and name == "train",
+                               speck_fraction=float(cfg["speck_fraction"]))
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
@@ -286,7 +289,8 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
 
 def _build_classifier(cfg: dict[str, Any], rule: Any, device: torch.device) -> tuple[torch.nn.Module, Classifier]:
     """A B1 (from ``pretrained`` weights when given) and the classifier around it, with the checkpoint metadata."""
-    render = {"margin_fraction": float(cfg["margin_fraction"]), "interpolation": str(cfg["downscale"])}
+    render = {"margin_fraction": float(cfg["margin_fraction"]), "interpolation": str(cfg["downscale"]),
+              "speck_fraction": float(cfg["speck_fraction"])}
     output_stride = int(cfg["output_stride"])
     metadata = CheckpointMetadata(input_size=int(cfg["input_size"]), label_rule_version=rule.version, render=render,
                                   encoding=str(cfg["encoding"]), output_stride=output_stride)

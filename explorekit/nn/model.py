@@ -148,7 +148,7 @@ class Classifier:
 
         options = self.metadata.render
         return frame_map_image(grey, self.input_size, float(options.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
-                               options.get("interpolation", "levels"))
+                               options.get("interpolation", "levels"), float(options.get("speck_fraction", 0.0)))
 
     def load_image(self, path: str | Path) -> np.ndarray:
         """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""

@@ -28,6 +28,7 @@ import numpy as np
 
 from explorekit.engine.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.engine.transform import ImageTransform
+from explorekit.nn.specks import MAX_SPECK_FRACTION, fill_specks
 
 UNKNOWN_GREY = 205
 FREE_GREY = 254
@@ -114,7 +115,8 @@ def _fraction_margin(box: tuple[int, int, int, int], margin_fraction: float) -> 
     return int(round(margin_fraction * max(box[1] - box[0], box[3] - box[2])))
 
 
-def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolation: Interpolation = "nearest") -> np.ndarray:
+def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolation: Interpolation = "nearest",
+                    speck_fraction: float = 0.0) -> np.ndarray:
     """Draw ``known`` into the image frame of ``transform``; pixels off the grid are unknown.
 
     ``nearest`` gives each pixel the cell under its centre (``transform.pixel_to_cell``), so the
@@ -123,23 +125,41 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     ``walls`` averages too, then draws every pixel that holds a wall black (``shrink``), so walls stay
     walls at the small inputs of CPU-trained models; ``levels`` is ``walls`` snapped back to the three
     grey levels (``snap_levels``), the model input an external image is brought to as well. When the
-    image is larger than the crop all are the same as ``nearest``.
+    image is larger than the crop all are the same as ``nearest``. Unknown pockets of at most
+    ``speck_fraction`` of the framed square are drawn free (``explorekit.nn.specks``): in the cells
+    before the resize, and in the image after it.
     """
     _check_interpolation(interpolation)
+    limit = speck_pixels(transform, speck_fraction)
     if interpolation != "nearest" and transform.scale < 1.0:
         # Only the cells inside the frame are drawn: turned to grey after the crop, not before.
-        square = grid_to_grey(_square(known.data, transform, UNKNOWN))
+        square = fill_specks(grid_to_grey(_square(known.data, transform, UNKNOWN)), limit)
         out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
-        return snap_levels(out) if interpolation == "levels" else out
-    return sample_in_frame(grid_to_grey(known.data), transform, UNKNOWN_GREY)
+        return _fill_drawn(snap_levels(out) if interpolation == "levels" else out, speck_fraction)
+    return _fill_drawn(sample_in_frame(fill_specks(grid_to_grey(known.data), limit), transform, UNKNOWN_GREY), speck_fraction)
 
 
-def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str) -> np.ndarray:
-    """The grey source image (cells or pixels) drawn into the frame of ``transform``."""
+def speck_pixels(transform: ImageTransform, speck_fraction: float) -> float:
+    """The largest unknown pocket drawn free, in source cells (or pixels): ``speck_fraction`` of the framed square's area."""
+    if not (0 <= speck_fraction <= MAX_SPECK_FRACTION and math.isfinite(speck_fraction)):
+        raise ValueError(f"render speck_fraction={speck_fraction} must be in [0, {MAX_SPECK_FRACTION}]")
+    return speck_fraction * (transform.size[0] / transform.scale) ** 2
+
+
+def _fill_drawn(image: np.ndarray, speck_fraction: float) -> np.ndarray:
+    """The drawn image with its pockets of at most ``speck_fraction`` of its area free: shrinking merges specks
+    and the gaps between rays into new pockets, which the source-level fill cannot see."""
+    return fill_specks(image, speck_fraction * image.size)
+
+
+def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str, speck_fraction: float = 0.0) -> np.ndarray:
+    """The grey source image (cells or pixels) drawn into the frame of ``transform``, its small unknown pockets free."""
+    limit = speck_pixels(transform, speck_fraction)
     if interpolation != "nearest" and transform.scale < 1.0:
-        out = _render_area(grey, transform, keep_walls=interpolation in ("walls", "levels"))
-        return snap_levels(out) if interpolation == "levels" else out
-    return sample_in_frame(grey, transform, UNKNOWN_GREY)
+        square = fill_specks(_square(grey, transform, UNKNOWN_GREY), limit)
+        out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
+        return _fill_drawn(snap_levels(out) if interpolation == "levels" else out, speck_fraction)
+    return _fill_drawn(sample_in_frame(fill_specks(grey, limit), transform, UNKNOWN_GREY), speck_fraction)
 
 
 def known_pixels(known: OccupancyGrid, transform: ImageTransform) -> np.ndarray:
@@ -188,29 +208,27 @@ def _square(values: np.ndarray, transform: ImageTransform, fill: int) -> np.ndar
     return square
 
 
-def _render_area(grey: np.ndarray, transform: ImageTransform, keep_walls: bool) -> np.ndarray:
-    return shrink(_square(grey, transform, UNKNOWN_GREY), transform.size, keep_walls)
-
-
 def render_grid(
     known: OccupancyGrid,
     size: int = DEFAULT_SIZE,
     margin_m: float = DEFAULT_MARGIN_M,
     interpolation: Interpolation = "nearest",
     margin_fraction: float | None = None,
+    speck_fraction: float = 0.0,
 ) -> RenderedMap:
     """The classifier image of ``known`` (``size`` × ``size`` uint8) and its grid → image transform.
 
     ``walls`` below 500 px draws the published 500 px image first (``area``) and shrinks it, which
     is how the training images of such a model are made from the stored 500 px snapshots.
-    ``margin_fraction`` (when given) replaces ``margin_m``: see ``fit_transform``.
+    ``margin_fraction`` (when given) replaces ``margin_m``: see ``fit_transform``. ``speck_fraction``:
+    see ``render_in_frame``.
     """
     _check_interpolation(interpolation)
     transform = fit_transform(known, size, margin_m, margin_fraction)
     if interpolation == "walls" and size < DEFAULT_SIZE:
-        published = render_in_frame(known, fit_transform(known, DEFAULT_SIZE, margin_m), "area")
-        return RenderedMap(shrink(published, (size, size), keep_walls=True), transform)
-    return RenderedMap(render_in_frame(known, transform, interpolation), transform)
+        published = render_in_frame(known, fit_transform(known, DEFAULT_SIZE, margin_m), "area", speck_fraction)
+        return RenderedMap(_fill_drawn(shrink(published, (size, size), keep_walls=True), speck_fraction), transform)
+    return RenderedMap(render_in_frame(known, transform, interpolation, speck_fraction), transform)
 
 
 def grid_digest(known: OccupancyGrid) -> str:
@@ -226,7 +244,8 @@ def render_options(options: dict[str, Any]) -> dict[str, Any]:
     fraction = options.get("margin_fraction")
     return {"margin_m": float(options.get("margin_m", DEFAULT_MARGIN_M)),
             "margin_fraction": None if fraction is None else float(fraction),
-            "interpolation": str(options.get("interpolation", "nearest"))}
+            "interpolation": str(options.get("interpolation", "nearest")),
+            "speck_fraction": float(options.get("speck_fraction", 0.0))}
 
 
 def snap_levels(grey: np.ndarray) -> np.ndarray:
@@ -245,12 +264,12 @@ def known_box(levels: np.ndarray) -> tuple[int, int, int, int] | None:
 
 
 def frame_map_image(grey: np.ndarray, size: int = DEFAULT_SIZE, margin_fraction: float = DEFAULT_MARGIN_FRACTION,
-                    interpolation: Interpolation = "levels") -> RenderedMap:
+                    interpolation: Interpolation = "levels", speck_fraction: float = 0.0) -> RenderedMap:
     """An external grey map image framed like our renders: the model input and its source-pixel → input transform.
 
     Snaps the grey levels (``snap_levels``), crops to the known pixels (``known_box``) grown by
     ``margin_fraction`` of the box's longer side, pads with unknown to a centred square and resizes
-    it to ``size`` as ``render_in_frame`` does with ``interpolation``. An image with no known pixel is
+    it to ``size`` as ``render_in_frame`` does with ``interpolation`` and ``speck_fraction``. An image with no known pixel is
     framed whole. The transform's "cells" are the source image's pixels, so a heat map at the model
     input maps back onto the image it came from.
     """
@@ -262,7 +281,7 @@ def frame_map_image(grey: np.ndarray, size: int = DEFAULT_SIZE, margin_fraction:
         transform = square_frame((0, levels.shape[0], 0, levels.shape[1]), 0, size)
     else:
         transform = square_frame(box, _fraction_margin(box, margin_fraction), size)
-    return RenderedMap(_draw(levels, transform, interpolation), transform)
+    return RenderedMap(_draw(levels, transform, interpolation, speck_fraction), transform)
 
 
 def read_map_image(path: str | Path, max_channel_spread: int = 2) -> np.ndarray:

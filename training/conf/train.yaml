@@ -8,6 +8,7 @@ input_size: 256            # 500 as in the paper; smaller for CPU
 encoding: frontier         # grey (the grey value in all 3 channels) | frontier (grey, frontier mask, occupied mask) | long_frontier (frontier runs of ≥ 1/32 of the side only; explorekit.nn.input_encoding)
 downscale: levels          # map image → input: levels (walls kept black, snapped to the three grey levels) | walls (area, walls kept black) | area (plain averaging)
 margin_fraction: 0.1       # framing: crop to the known pixels plus this share of their box's longer side (explorekit.nn.render.frame_map_image)
+speck_fraction: 0.0        # unknown pockets of at most this share of the framed square drawn free before the model reads a map (explorekit.nn.specks); ≤ 0.001
 output_stride: 16          # 16: B1 without its last downsampling, a 16 × 16 CAM at 256 px | 32: the plain B1
 batch_size: 16
 epochs: 10
