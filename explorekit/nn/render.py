@@ -14,6 +14,8 @@ images (the whole map resized into 500 × 500 inside a wide unknown margin, anti
 every grey level) are snapped to the three states (``snap_levels``), cropped to their known pixels
 plus the same fractional margin, and resized like a grid, so the classifier sees them framed as it
 sees our own maps.
+A checkpoint may also ask for the small unknown pockets inside a map to be drawn free first
+(``speck_fraction``, ``explorekit.nn.specks``), for grids and images alike.
 """
 
 from __future__ import annotations
