@@ -69,9 +69,10 @@ class CheckpointMetadata:
 
     ``normalisation`` holds the per-channel ``mean`` and ``std`` applied after scaling to [0, 1];
     ``render`` holds the ``margin_m`` (or ``margin_fraction``), ``interpolation`` and ``speck_fraction``
-    (``explorekit.nn.specks``; 0 when absent) used to draw the training images; ``encoding`` how the grey image becomes three channels (checkpoints from before it
-    are ``grey``); ``output_stride`` the network's total stride, 32 for the plain B1 or 16 when its
-    last downsampling is removed (``build_model``), which doubles the CAM grid at the same input.
+    (``explorekit.nn.specks``; 0 when absent) used to draw the training images; ``encoding`` how the
+    grey image becomes three channels (checkpoints from before it are ``grey``); ``output_stride`` the
+    network's total stride, 32 for the plain B1 or 16 when its last downsampling is removed
+    (``build_model``), which doubles the CAM grid at the same input.
     """
 
     architecture: str = ARCHITECTURE

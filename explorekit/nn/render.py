@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import math
 from pathlib import Path
+from types import ModuleType
 from typing import Any, Literal, NamedTuple
 
 import cv2
@@ -30,7 +31,6 @@ import numpy as np
 
 from explorekit.engine.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.engine.transform import ImageTransform
-from explorekit.nn.specks import MAX_SPECK_FRACTION, fill_specks
 
 UNKNOWN_GREY = 205
 FREE_GREY = 254
@@ -132,36 +132,47 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     before the resize, and in the image after it.
     """
     _check_interpolation(interpolation)
-    limit = speck_pixels(transform, speck_fraction)
+    source_limit = _source_limit(transform, speck_fraction)
     if interpolation != "nearest" and transform.scale < 1.0:
         # Only the cells inside the frame are drawn: turned to grey after the crop, not before.
-        square = fill_specks(grid_to_grey(_square(known.data, transform, UNKNOWN)), limit)
-        out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
-        return _fill_drawn(snap_levels(out) if interpolation == "levels" else out, speck_fraction)
-    return _fill_drawn(sample_in_frame(fill_specks(grid_to_grey(known.data), limit), transform, UNKNOWN_GREY), speck_fraction)
-
-
-def speck_pixels(transform: ImageTransform, speck_fraction: float) -> float:
-    """The largest unknown pocket drawn free, in source cells (or pixels): ``speck_fraction`` of the framed square's area."""
-    if not (0 <= speck_fraction <= MAX_SPECK_FRACTION and math.isfinite(speck_fraction)):
-        raise ValueError(f"render speck_fraction={speck_fraction} must be in [0, {MAX_SPECK_FRACTION}]")
-    return speck_fraction * (transform.size[0] / transform.scale) ** 2
-
-
-def _fill_drawn(image: np.ndarray, speck_fraction: float) -> np.ndarray:
-    """The drawn image with its pockets of at most ``speck_fraction`` of its area free: shrinking merges specks
-    and the gaps between rays into new pockets, which the source-level fill cannot see."""
-    return fill_specks(image, speck_fraction * image.size)
+        square = _fill(grid_to_grey(_square(known.data, transform, UNKNOWN)), source_limit)
+        return _fill_drawn(_shrink_square(square, transform, interpolation), speck_fraction)
+    return _fill_drawn(sample_in_frame(_fill(grid_to_grey(known.data), source_limit), transform, UNKNOWN_GREY), speck_fraction)
 
 
 def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str, speck_fraction: float = 0.0) -> np.ndarray:
-    """The grey source image (cells or pixels) drawn into the frame of ``transform``, its small unknown pockets free."""
-    limit = speck_pixels(transform, speck_fraction)
+    """The grey source image (cells or pixels) drawn into the frame of ``transform``, as ``render_in_frame`` draws a grid."""
+    source_limit = _source_limit(transform, speck_fraction)
     if interpolation != "nearest" and transform.scale < 1.0:
-        square = fill_specks(_square(grey, transform, UNKNOWN_GREY), limit)
-        out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
-        return _fill_drawn(snap_levels(out) if interpolation == "levels" else out, speck_fraction)
-    return _fill_drawn(sample_in_frame(fill_specks(grey, limit), transform, UNKNOWN_GREY), speck_fraction)
+        square = _fill(_square(grey, transform, UNKNOWN_GREY), source_limit)
+        return _fill_drawn(_shrink_square(square, transform, interpolation), speck_fraction)
+    return _fill_drawn(sample_in_frame(_fill(grey, source_limit), transform, UNKNOWN_GREY), speck_fraction)
+
+
+def _shrink_square(square: np.ndarray, transform: ImageTransform, interpolation: str) -> np.ndarray:
+    out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
+    return snap_levels(out) if interpolation == "levels" else out
+
+
+def _specks() -> ModuleType:
+    # explorekit.nn.specks uses this module's grey levels, so it is imported when first needed.
+    from explorekit.nn import specks
+
+    return specks
+
+
+def _source_limit(transform: ImageTransform, speck_fraction: float) -> float:
+    """The largest pocket drawn free in the source cells (or pixels): ``speck_fraction`` of the framed square."""
+    return _specks().speck_limit(transform.size[0] / transform.scale, speck_fraction)
+
+
+def _fill(grey: np.ndarray, limit: float) -> np.ndarray:
+    return _specks().fill_specks(grey, limit)
+
+
+def _fill_drawn(image: np.ndarray, speck_fraction: float) -> np.ndarray:
+    """The drawn image with its pockets free again: shrinking merges specks and the gaps between rays into new ones."""
+    return _fill(image, _specks().speck_limit(image.shape[0], speck_fraction))
 
 
 def known_pixels(known: OccupancyGrid, transform: ImageTransform) -> np.ndarray:

@@ -14,10 +14,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from explorekit.nn.render import FREE_GREY, UNKNOWN_GREY
 from explorekit.validation import check_range
 
-UNKNOWN_GREY = 205
-FREE_GREY = 254
 # The label rule ignores clusters of up to 60 points at 15 % scale, about 2 700 pixels or 1 % of a
 # 500 px image; a bound of 0.1 % keeps every filled pocket well inside what the labels ignore.
 MAX_SPECK_FRACTION = 1e-3
@@ -26,6 +25,12 @@ MAX_SPECK_FRACTION = 1e-3
 def check_speck_fraction(who: str, value: float) -> None:
     """A named ``ConfigError`` for a ``speck_fraction`` outside [0, ``MAX_SPECK_FRACTION``]."""
     check_range(who, value, low=0.0, high=MAX_SPECK_FRACTION)
+
+
+def speck_limit(side: float, speck_fraction: float) -> float:
+    """The largest pocket drawn free in a square of ``side`` cells (or pixels): ``speck_fraction`` of its area."""
+    check_speck_fraction("render speck_fraction", speck_fraction)
+    return speck_fraction * side * side
 
 
 def fill_specks(grey: np.ndarray, max_pixels: float) -> np.ndarray:
