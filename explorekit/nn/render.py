@@ -23,7 +23,6 @@ from __future__ import annotations
 import hashlib
 import math
 from pathlib import Path
-from types import ModuleType
 from typing import Any, Literal, NamedTuple
 
 import cv2
@@ -31,10 +30,9 @@ import numpy as np
 
 from explorekit.engine.grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from explorekit.engine.transform import ImageTransform
+from explorekit.nn.grey_levels import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
+from explorekit.nn.specks import fill_specks, speck_limit
 
-UNKNOWN_GREY = 205
-FREE_GREY = 254
-OCCUPIED_GREY = 0
 DEFAULT_SIZE = 500
 DEFAULT_MARGIN_M = 10.0
 DEFAULT_MARGIN_FRACTION = 0.1
@@ -135,18 +133,18 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     source_limit = _source_limit(transform, speck_fraction)
     if interpolation != "nearest" and transform.scale < 1.0:
         # Only the cells inside the frame are drawn: turned to grey after the crop, not before.
-        square = _fill(grid_to_grey(_square(known.data, transform, UNKNOWN)), source_limit)
+        square = fill_specks(grid_to_grey(_square(known.data, transform, UNKNOWN)), source_limit)
         return _fill_drawn(_shrink_square(square, transform, interpolation), speck_fraction)
-    return _fill_drawn(sample_in_frame(_fill(grid_to_grey(known.data), source_limit), transform, UNKNOWN_GREY), speck_fraction)
+    return _fill_drawn(sample_in_frame(fill_specks(grid_to_grey(known.data), source_limit), transform, UNKNOWN_GREY), speck_fraction)
 
 
 def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str, speck_fraction: float = 0.0) -> np.ndarray:
     """The grey source image (cells or pixels) drawn into the frame of ``transform``, as ``render_in_frame`` draws a grid."""
     source_limit = _source_limit(transform, speck_fraction)
     if interpolation != "nearest" and transform.scale < 1.0:
-        square = _fill(_square(grey, transform, UNKNOWN_GREY), source_limit)
+        square = fill_specks(_square(grey, transform, UNKNOWN_GREY), source_limit)
         return _fill_drawn(_shrink_square(square, transform, interpolation), speck_fraction)
-    return _fill_drawn(sample_in_frame(_fill(grey, source_limit), transform, UNKNOWN_GREY), speck_fraction)
+    return _fill_drawn(sample_in_frame(fill_specks(grey, source_limit), transform, UNKNOWN_GREY), speck_fraction)
 
 
 def _shrink_square(square: np.ndarray, transform: ImageTransform, interpolation: str) -> np.ndarray:
@@ -154,25 +152,14 @@ def _shrink_square(square: np.ndarray, transform: ImageTransform, interpolation:
     return snap_levels(out) if interpolation == "levels" else out
 
 
-def _specks() -> ModuleType:
-    # explorekit.nn.specks uses this module's grey levels, so it is imported when first needed.
-    from explorekit.nn import specks
-
-    return specks
-
-
 def _source_limit(transform: ImageTransform, speck_fraction: float) -> float:
     """The largest pocket drawn free in the source cells (or pixels): ``speck_fraction`` of the framed square."""
-    return _specks().speck_limit(transform.size[0] / transform.scale, speck_fraction)
-
-
-def _fill(grey: np.ndarray, limit: float) -> np.ndarray:
-    return _specks().fill_specks(grey, limit)
+    return speck_limit(transform.size[0] / transform.scale, speck_fraction)
 
 
 def _fill_drawn(image: np.ndarray, speck_fraction: float) -> np.ndarray:
     """The drawn image with its pockets free again: shrinking merges specks and the gaps between rays into new ones."""
-    return _fill(image, _specks().speck_limit(image.shape[0], speck_fraction))
+    return fill_specks(image, speck_limit(image.shape[0], speck_fraction))
 
 
 def known_pixels(known: OccupancyGrid, transform: ImageTransform) -> np.ndarray:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from explorekit.nn.render import FREE_GREY, UNKNOWN_GREY
+from explorekit.nn.grey_levels import FREE_GREY, UNKNOWN_GREY
 from explorekit.validation import check_range
 
 # The label rule ignores clusters of up to 60 points at 15 % scale, about 2 700 pixels or 1 % of a
