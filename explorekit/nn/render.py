@@ -130,31 +130,29 @@ def render_in_frame(known: OccupancyGrid, transform: ImageTransform, interpolati
     before the resize, and in the image after it.
     """
     _check_interpolation(interpolation)
-    source_limit = _source_limit(transform, speck_fraction)
-    if interpolation != "nearest" and transform.scale < 1.0:
+    if _shrinks(transform, interpolation):
         # Only the cells inside the frame are drawn: turned to grey after the crop, not before.
-        square = fill_specks(grid_to_grey(_square(known.data, transform, UNKNOWN)), source_limit)
-        return _fill_drawn(_shrink_square(square, transform, interpolation), speck_fraction)
-    return _fill_drawn(sample_in_frame(fill_specks(grid_to_grey(known.data), source_limit), transform, UNKNOWN_GREY), speck_fraction)
+        return _draw_square(grid_to_grey(_square(known.data, transform, UNKNOWN)), transform, interpolation, speck_fraction)
+    return _draw(grid_to_grey(known.data), transform, interpolation, speck_fraction)
 
 
 def _draw(grey: np.ndarray, transform: ImageTransform, interpolation: str, speck_fraction: float = 0.0) -> np.ndarray:
     """The grey source image (cells or pixels) drawn into the frame of ``transform``, as ``render_in_frame`` draws a grid."""
-    source_limit = _source_limit(transform, speck_fraction)
-    if interpolation != "nearest" and transform.scale < 1.0:
-        square = fill_specks(_square(grey, transform, UNKNOWN_GREY), source_limit)
-        return _fill_drawn(_shrink_square(square, transform, interpolation), speck_fraction)
-    return _fill_drawn(sample_in_frame(fill_specks(grey, source_limit), transform, UNKNOWN_GREY), speck_fraction)
+    if _shrinks(transform, interpolation):
+        return _draw_square(_square(grey, transform, UNKNOWN_GREY), transform, interpolation, speck_fraction)
+    source = fill_specks(grey, speck_limit(transform.size[0] / transform.scale, speck_fraction))
+    return _fill_drawn(sample_in_frame(source, transform, UNKNOWN_GREY), speck_fraction)
 
 
-def _shrink_square(square: np.ndarray, transform: ImageTransform, interpolation: str) -> np.ndarray:
-    out = shrink(square, transform.size, keep_walls=interpolation in ("walls", "levels"))
-    return snap_levels(out) if interpolation == "levels" else out
+def _shrinks(transform: ImageTransform, interpolation: str) -> bool:
+    return interpolation != "nearest" and transform.scale < 1.0
 
 
-def _source_limit(transform: ImageTransform, speck_fraction: float) -> float:
-    """The largest pocket drawn free in the source cells (or pixels): ``speck_fraction`` of the framed square."""
-    return speck_limit(transform.size[0] / transform.scale, speck_fraction)
+def _draw_square(square: np.ndarray, transform: ImageTransform, interpolation: str, speck_fraction: float) -> np.ndarray:
+    """The framed square of grey source cells, its pockets filled, shrunk to the image (and snapped for ``levels``)."""
+    out = shrink(fill_specks(square, speck_limit(square.shape[0], speck_fraction)), transform.size,
+                 keep_walls=interpolation in ("walls", "levels"))
+    return _fill_drawn(snap_levels(out) if interpolation == "levels" else out, speck_fraction)
 
 
 def _fill_drawn(image: np.ndarray, speck_fraction: float) -> np.ndarray:

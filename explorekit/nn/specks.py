@@ -43,13 +43,13 @@ def fill_specks(grey: np.ndarray, max_pixels: float) -> np.ndarray:
     if max_pixels < 1:
         return grey
     unknown = (grey == UNKNOWN_GREY).astype(np.uint8)
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(unknown, connectivity=4)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(unknown, connectivity=4)
     left, top = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
     right, bottom = left + stats[:, cv2.CC_STAT_WIDTH], top + stats[:, cv2.CC_STAT_HEIGHT]
     rows, cols = grey.shape
     small = (stats[:, cv2.CC_STAT_AREA] <= max_pixels) & (left > 0) & (top > 0) & (right < cols) & (bottom < rows)
     small[0] = False  # label 0 is everything that is not unknown
-    if count <= 1 or not small.any():
+    if not small.any():
         return grey
     out = grey.copy()
     out[small[labels]] = FREE_GREY
