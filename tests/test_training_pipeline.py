@@ -18,7 +18,7 @@ from explorekit.validation import ConfigError
 from training.acceptance import real_runs
 from training.combine import combine
 from training.conf_io import load_config
-from training.data import DatasetError, load_split
+from training.data import DatasetError, load_framed_split
 from training.evaluate import EvaluationError, evaluate_termination
 from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
@@ -344,7 +344,7 @@ def test_recalibration_sets_batch_norm_statistics_on_train_images_and_can_read_t
     # the first BatchNorm's running mean is now the channel mean of the stem convolution over those images
     rows = [r for r in _rows(dataset) if r["split"] == "train"]
     render = before.metadata.render
-    images = load_split(dataset, rows, "train", before.input_size, 6, render["interpolation"], render["margin_fraction"]).images
+    images = load_framed_split(dataset, rows, "train", before.input_size, render, 6).images
     with torch.no_grad():
         stem = before.module.features[0][0](preprocess_batch(before, images, torch.device("cpu")))
     torch.testing.assert_close(after.module.features[0][1].running_mean, stem.mean(dim=(0, 2, 3)), atol=2e-3, rtol=2e-3)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,6 +94,18 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
         raise DatasetError(f"data set {dataset}, split {split}: {error}") from None
     labels = np.array([CLASS_NAMES.index(r["label"]) for r in chosen], dtype=np.int64)
     return SplitData(split, images, labels, chosen, heats)
+
+
+def load_framed_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, render: Mapping[str, Any],
+                      max_images: int | None = None, workers: int = 1, heat: bool = False) -> SplitData:
+    """``load_split`` with the maps framed as a checkpoint's ``render`` options say (its metadata, or ``training.train``'s config).
+
+    One reading of those options for training, refit and recalibration, so a new option reaches all
+    three: ``interpolation`` (default ``levels``), ``margin_fraction`` (required; callers name the
+    checkpoint that lacks it) and ``speck_fraction`` (default 0).
+    """
+    return load_split(dataset, rows, split, size, max_images, str(render.get("interpolation", "levels")), float(render["margin_fraction"]),
+                      workers, heat, float(render.get("speck_fraction", 0.0)))
 
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,

@@ -32,7 +32,7 @@ from explorekit.nn.model import (
     read_at,
     save_checkpoint,
 )
-from training.data import DatasetError, load_split, read_manifest
+from training.data import DatasetError, load_framed_split, read_manifest
 from training.operating_point import row_sources
 from training.refit import stored_half
 from training.soup import trained_head
@@ -67,9 +67,7 @@ def recalibrate(checkpoint: Path, dataset: Path, images: int, out: Path, sources
         train_rows = [row for row, source in zip(train_rows, row_sources(train_rows)) if source in sources]
     if not train_rows:
         raise DatasetError(f"data set {dataset} has no train images to estimate BatchNorm statistics on")
-    split = load_split(dataset, train_rows, "train", classifier.input_size, images, str(render.get("interpolation", "levels")),
-                       float(render["margin_fraction"]), workers,
-                       speck_fraction=float(render.get("speck_fraction", 0.0)))
+    split = load_framed_split(dataset, train_rows, "train", classifier.input_size, render, images, workers)
     calibrate_batch_norm(classifier.module, (preprocess_batch(classifier, split.images[start : start + BATCH_SIZE], CPU)
                                              for start in range(0, len(split.images), BATCH_SIZE)))
     metrics = {k: v for k, v in classifier.metadata.metrics.items() if k not in ("operating_point", "val", "test", "val_by_source")}

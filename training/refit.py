@@ -23,7 +23,7 @@ import torch
 
 from explorekit.nn.model import CheckpointError, load_checkpoint, save_checkpoint
 from explorekit.nn.specks import check_speck_fraction
-from training.data import DatasetError, SplitData, load_split, read_manifest
+from training.data import DatasetError, SplitData, load_framed_split, read_manifest
 from training.metrics import binary_metrics
 from training.operating_point import fold_margin, row_sources, strictest_threshold
 from training.train import logits, predict
@@ -55,9 +55,7 @@ def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: P
         raise ValueError(f"checkpoint {checkpoint} frames its maps by metres (render {render}), not as a data set's images are")
 
     def split(name: str) -> SplitData:
-        return load_split(dataset, rows, name, meta.input_size, None, str(render.get("interpolation", "levels")),
-                          float(render["margin_fraction"]), workers,
-                          speck_fraction=float(render.get("speck_fraction", 0.0)))
+        return load_framed_split(dataset, rows, name, meta.input_size, render, workers=workers)
 
     val = split("val")
     sources_of_rows = np.array(row_sources(val.rows))

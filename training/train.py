@@ -41,7 +41,7 @@ from explorekit.nn.specks import check_speck_fraction
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
-from training.data import DatasetError, SplitData, augment, generation_config, load_split, read_manifest
+from training.data import DatasetError, SplitData, augment, generation_config, load_framed_split, read_manifest
 from training.distill import class_activation, distillation_loss, shape_loss
 from training.labels import rule_from_mapping
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
@@ -277,9 +277,8 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
         raise DatasetError(f"{' and '.join(f'{key}={cfg[key]}' for key in distilled)} {'need' if len(distilled) > 1 else 'needs'} "
                            f"reference heat maps, but no train row of "
                            f"{dataset / 'manifest.csv'} names one (column 'saliency', as training.published writes); set them to 0")
-    splits = {name: load_split(dataset, rows, name, int(cfg["input_size"]), cfg.get(f"max_{name}_images"), str(cfg["downscale"]),
-                               float(cfg["margin_fraction"]), int(cfg["load_workers"]), heat=bool(distilled) and name == "train",
-                               speck_fraction=float(cfg["speck_fraction"]))
+    splits = {name: load_framed_split(dataset, rows, name, int(cfg["input_size"]), _render(cfg), cfg.get(f"max_{name}_images"),
+                                      int(cfg["load_workers"]), heat=bool(distilled) and name == "train")
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)
@@ -287,10 +286,15 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
     return rows, rule, splits
 
 
+def _render(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The checkpoint's ``render`` options from the config: how training frames its maps, and how the model reads them after."""
+    return {"margin_fraction": float(cfg["margin_fraction"]), "interpolation": str(cfg["downscale"]),
+            "speck_fraction": float(cfg["speck_fraction"])}
+
+
 def _build_classifier(cfg: dict[str, Any], rule: Any, device: torch.device) -> tuple[torch.nn.Module, Classifier]:
     """A B1 (from ``pretrained`` weights when given) and the classifier around it, with the checkpoint metadata."""
-    render = {"margin_fraction": float(cfg["margin_fraction"]), "interpolation": str(cfg["downscale"]),
-              "speck_fraction": float(cfg["speck_fraction"])}
+    render = _render(cfg)
     output_stride = int(cfg["output_stride"])
     metadata = CheckpointMetadata(input_size=int(cfg["input_size"]), label_rule_version=rule.version, render=render,
                                   encoding=str(cfg["encoding"]), output_stride=output_stride)
