@@ -10,7 +10,8 @@
   order): per run the Spearman ρ between P(explored) and the snapshot order, whether the last two read
   explored and how many of the first half do.
 - ``--heldout``: a labelled folder (``EXPLORED/``, ``NOT_EXPLORED/``), e.g. the held-out KTH split of a
-  generated data set (``training.evaluate``).
+  generated data set (``training.evaluate``); when the folder's parent holds the data set's manifest, also
+  where its false-explored snapshots sit (``training.heldout_errors``).
 
 Writes ``acceptance.json`` to ``--out`` (default: a new ``outputs/acceptance/<time>``) and prints it.
 """
@@ -28,6 +29,7 @@ from scipy.stats import spearmanr
 
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.model import EXPLORED as EXPLORED_INDEX
+from training.heldout_errors import false_explored_breakdown
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
 
 EXPLORED = CLASS_NAMES[EXPLORED_INDEX]
@@ -84,8 +86,11 @@ def measure(checkpoint: Path | None, published: Path | None, real: Path | None, 
     if real is not None:
         report["real_runs"] = real_runs(classifier, real)
     if heldout is not None:
-        metrics = evaluate_termination(heldout, classifier.path, out / "heldout").metrics
+        evaluation = evaluate_termination(heldout, classifier.path, out / "heldout")
+        metrics = evaluation.metrics
         report["heldout"] = {key: metrics.get(key) for key in ("n", "accuracy", "false_explored_rate", "precision", "recall", "roc_auc")}
+        if (heldout.parent / "manifest.csv").is_file():
+            report["heldout"]["false_explored"] = false_explored_breakdown(evaluation.probabilities_csv, heldout.parent)
     (out / "acceptance.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
 
