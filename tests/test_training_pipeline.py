@@ -104,18 +104,18 @@ def test_trained_checkpoint_is_read_by_evaluate(trained, dataset, tmp_path, caps
 def test_false_explored_breakdown_accounts_for_every_not_explored_snapshot(trained, dataset, tmp_path):
     _, checkpoint = trained
     report = evaluate_termination(dataset / "val", checkpoint, tmp_path, threshold=0.2)
-    breakdown = false_explored_breakdown(report.probabilities_csv, dataset, near_complete=0.0)
+    breakdown = false_explored_breakdown(report.probabilities_csv, dataset / "val", near_complete=0.0)
     val = [r for r in _rows(dataset) if r["split"] == "val" and r["label"] == "not-explored"]
     branches = breakdown["by_branch"]
     expected = {branch: sum(r["branch"] == branch for r in val) for branch in {r["branch"] for r in val}}
     assert {branch: counts["not_explored"] for branch, counts in branches.items()} == expected
     read_explored = sum(c["read_explored"] for c in branches.values())
     assert read_explored == round(report.metrics["false_explored_rate"] * len(val))
-    assert breakdown["read_explored_at_coverage_ge_0.0"] == read_explored > 0
+    assert breakdown["read_explored_near_complete"] == read_explored > 0
     stray = tmp_path / "stray.csv"
     stray.write_text(report.probabilities_csv.read_text() + "NOT_EXPLORED/not_generated.png,not-explored,0.9,explored\n")
     with pytest.raises(ValueError, match="not_generated.png"):
-        false_explored_breakdown(stray, dataset)
+        false_explored_breakdown(stray, dataset / "val")
 
 
 def test_resume_continues_to_the_same_step_count(trained, dataset, tmp_path, capsys):

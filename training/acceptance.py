@@ -90,7 +90,7 @@ def measure(checkpoint: Path | None, published: Path | None, real: Path | None, 
         metrics = evaluation.metrics
         report["heldout"] = {key: metrics.get(key) for key in ("n", "accuracy", "false_explored_rate", "precision", "recall", "roc_auc")}
         if (heldout.parent / "manifest.csv").is_file():
-            report["heldout"]["false_explored"] = false_explored_breakdown(evaluation.probabilities_csv, heldout.parent)
+            report["heldout"]["false_explored"] = false_explored_breakdown(evaluation.probabilities_csv, heldout)
     (out / "acceptance.json").write_text(json.dumps(report, indent=2) + "\n")
     return report
 

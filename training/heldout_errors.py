@@ -18,28 +18,27 @@ from training.data import read_manifest
 NEAR_COMPLETE = 0.97
 
 
-def false_explored_breakdown(probabilities_csv: Path, dataset: Path, near_complete: float = NEAR_COMPLETE) -> dict[str, Any]:
+def false_explored_breakdown(probabilities_csv: Path, folder: Path, near_complete: float = NEAR_COMPLETE) -> dict[str, Any]:
     """Per label branch: the not-explored snapshots and how many read explored; and how many of those are ≥ ``near_complete`` covered.
 
-    ``probabilities_csv`` is ``training.evaluate``'s ``probabilities.csv`` for a split folder of
-    ``dataset``; its images are matched to manifest rows by file name. Raises ``ValueError`` naming an
-    image the manifest does not list.
+    ``probabilities_csv`` is ``training.evaluate``'s ``probabilities.csv`` for ``folder``, a split folder
+    of a generated data set whose ``manifest.csv`` is in the folder's parent. Raises ``ValueError``
+    naming an image the manifest does not list.
     """
-    rows = {Path(row["path"]).name: row for row in read_manifest(dataset)}
+    rows = {row["path"]: row for row in read_manifest(folder.parent)}
     with probabilities_csv.open(newline="") as handle:
-        scored = list(csv.DictReader(handle))
-    unlisted = [row["path"] for row in scored if Path(row["path"]).name not in rows]
+        scored = [(f"{folder.name}/{row['path']}", row) for row in csv.DictReader(handle)]
+    unlisted = [path for path, _ in scored if path not in rows]
     if unlisted:
-        raise ValueError(f"{probabilities_csv}: {len(unlisted)} image(s) not in {dataset / 'manifest.csv'}, e.g. {unlisted[0]}")
+        raise ValueError(f"{probabilities_csv}: {len(unlisted)} image(s) not in {folder.parent / 'manifest.csv'}, e.g. {unlisted[0]}")
     by_branch: dict[str, dict[str, int]] = {}
     near = 0
-    for row in scored:
+    for path, row in scored:
         if row["true"] != "not-explored":
             continue
-        meta = rows[Path(row["path"]).name]
-        counts = by_branch.setdefault(meta["branch"], {"not_explored": 0, "read_explored": 0})
+        counts = by_branch.setdefault(rows[path]["branch"], {"not_explored": 0, "read_explored": 0})
         counts["not_explored"] += 1
         if row["predicted"] == "explored":
             counts["read_explored"] += 1
-            near += float(meta["coverage"]) >= near_complete
-    return {"by_branch": dict(sorted(by_branch.items())), f"read_explored_at_coverage_ge_{near_complete}": near}
+            near += float(rows[path]["coverage"]) >= near_complete
+    return {"by_branch": dict(sorted(by_branch.items())), "near_complete_coverage": near_complete, "read_explored_near_complete": near}
