@@ -21,6 +21,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from explorekit.experiments import sweep_progress
+from explorekit.experiments.heap import release_free_heap
 from explorekit.experiments.job_signals import sigterm_ends_the_job
 from explorekit.results import RESULT_FILE, RunResult, failed_result, format_table, write_result
 
@@ -165,7 +166,8 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
     ``JobFailed`` once its files are written; in a sweep both are recorded and the summary returned.
 
     In a sweep the job's state goes to ``sweep_progress``, with a heartbeat while it runs, and the
-    sweep's counts are printed when it starts and ends.
+    sweep's counts are printed when it starts and ends; then the worker's freed heap goes back to the OS
+    (``heap.release_free_heap``), so that its next job does not start from this one's peak.
     """
     if not job.multirun:
         with sigterm_ends_the_job() as stop:
@@ -181,6 +183,7 @@ def run_job(cfg: DictConfig, job: JobContext, observers: tuple[object, ...] = ()
     finally:
         sweep_progress.record(job.sweep_dir, job.job_num, state)
         print(f"[job {job.job_num}] {state}; {sweep_progress.progress_line(job.sweep_dir)}", flush=True)
+        release_free_heap()
 
 
 def _run(cfg: DictConfig, job: JobContext, observers: tuple[object, ...]) -> dict[str, Any]:

@@ -41,7 +41,8 @@ def frozen_features(classifier: Classifier, example: torch.Tensor) -> torch.jit.
         torch.jit.enable_onednn_fusion(True)
         with warnings.catch_warnings(), torch.no_grad():
             warnings.filterwarnings("ignore", category=FutureWarning, message=r"`torch\.jit\.")
-            frozen = torch.jit.freeze(torch.jit.trace(features, example))
+            # check_trace would trace a second copy only to compare the two: about 50 MB more per worker.
+            frozen = torch.jit.freeze(torch.jit.trace(features, example, check_trace=False))
             # TorchScript's profiling executor runs the first calls unfused, at other float rounding;
             # running them here makes the first CAM of a process equal to every later one.
             for _ in range(_PROFILED_RUNS):
