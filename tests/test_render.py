@@ -145,8 +145,8 @@ def test_a_map_image_is_cropped_to_its_known_pixels_plus_the_fractional_margin(t
 
 
 def test_anti_aliased_grey_levels_snap_to_the_three_states() -> None:
-    grey = np.array([[0, 100, 199, 200, 205, 229, 230, 254]], dtype=np.uint8)
-    np.testing.assert_array_equal(snap_levels(grey)[0], [0, 0, 0, 205, 205, 205, 254, 254])
+    grey = np.array([[0, 100, 199, 204, 205, 229, 230, 254]], dtype=np.uint8)
+    np.testing.assert_array_equal(snap_levels(grey)[0], [0, 0, 0, 0, 205, 205, 254, 254])
 
 
 def _published_format(grid: OccupancyGrid, size: int = 500, margin: float = 0.25) -> np.ndarray:

@@ -38,12 +38,13 @@ DEFAULT_MARGIN_M = 10.0
 DEFAULT_MARGIN_FRACTION = 0.1
 
 # Grey levels of an external image → states (``snap_levels``). Anti-aliasing mixes walls into the
-# pixels around them; anything darker than every free/unknown mixture (< 200, as ``WALL_LEVEL``)
-# holds a wall: a wall covering a fifth of a free pixel stays a wall instead of reading as a speck of
-# unknown beside free space, which is what a frontier looks like. A free/unknown mixture counts as
-# free from about half free (≥ 230).
+# pixels around them; anything darker than every free/unknown mixture (< 205) holds a wall: a wall
+# covering a fifth of a free pixel (203) stays a wall instead of reading as unknown beside free space,
+# which is what a frontier looks like. A bound of 200 drew such pixels unknown, and with them a strip
+# of unknown along the thin walls of our 500 px snapshots, like the strip a nearly explored room still
+# misses. A free/unknown mixture counts as free from about half free (≥ 230).
 EXTERNAL_FREE_MIN = 230
-EXTERNAL_OCCUPIED_BELOW = 200
+EXTERNAL_OCCUPIED_BELOW = 205
 # A known pixel of an external image counts for the crop only with this many known pixels in its 3 × 3
 # neighbourhood (itself included): lone pixels of noise do not stretch the frame.
 KNOWN_NEIGHBOURS_MIN = 3
