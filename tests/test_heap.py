@@ -25,12 +25,14 @@ def test_freed_heap_below_a_live_block_goes_back_to_the_os():
     blocks = [libc.malloc(BLOCK) for _ in range(BLOCKS)]
     for block in blocks:
         ctypes.memset(block, 1, BLOCK)
-    pin = libc.malloc(64)  # a live block above them: free() alone cannot shrink the heap from its top
-    for block in blocks:
+    # Every 100th block stays live, so free() alone cannot hand the 99 freed ones between them back.
+    live, freed = blocks[::100], [block for i, block in enumerate(blocks) if i % 100]
+    for block in freed:
         libc.free(block)
     held = _rss_mb()
     try:
         assert release_free_heap()
         assert _rss_mb() < held - 50
     finally:
-        libc.free(pin)
+        for block in live:
+            libc.free(block)

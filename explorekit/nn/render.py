@@ -49,7 +49,9 @@ EXTERNAL_OCCUPIED_BELOW = 205
 # neighbourhood (itself included): lone pixels of noise do not stretch the frame.
 KNOWN_NEIGHBOURS_MIN = 3
 
-WALL_LEVEL = 200  # darker than any mixture of free and unknown (≥ 205): such a pixel holds a wall
+# ``shrink``'s wall test on unsnapped images (the ``walls`` render that earlier checkpoints were trained
+# on, kept as it was); snapped images are tested against EXTERNAL_OCCUPIED_BELOW.
+WALL_LEVEL = 200
 Interpolation = Literal["nearest", "area", "walls", "levels"]
 INTERPOLATIONS: tuple[str, ...] = ("nearest", "area", "walls", "levels")
 
