@@ -404,8 +404,10 @@ def test_readings_measure_a_checkpoint_at_its_own_and_other_sizes(trained, datas
     lines = [json.loads(line) for line in out.read_text().splitlines()]
     assert [(r["input_size"], r["output_stride"], r["cam_grid"]) for r in lines] == [
         (own.input_size, own.metadata.output_stride, own.cam_grid), (own.input_size * 2, 16, own.input_size // 8)]
-    # the checkpoint's own reading orders the real runs exactly as training.acceptance does
-    assert lines[0]["real_runs_spearman"] == {run: round(r["spearman"], 4) for run, r in real_runs(own, REAL_RUNS).items()}
+    # the checkpoint's own reading orders the real runs exactly as training.acceptance does (NaN for both where
+    # the small test model gives a run one P throughout)
+    expected = {run: round(r["spearman"], 4) for run, r in real_runs(own, REAL_RUNS).items()}
+    assert lines[0]["real_runs_spearman"] == pytest.approx(expected, abs=0, nan_ok=True)
     assert set(lines[0]["real_runs_spearman"]) == {"fr79", "intel", "maguayo"}
     for reading in lines:
         assert reading["val"]["false_explored_rate"] <= 0.03 and 0.0 <= reading["val"]["roc_auc"] <= 1.0
