@@ -335,6 +335,16 @@ def test_a_soup_averages_the_trained_heads_and_refuses_models_that_read_their_in
     save_checkpoint(wider, c.module, replace(c.metadata, input_size=c.metadata.input_size * 2))
     assert soup_main([str(checkpoint), str(wider), "--out", str(tmp_path / "bad.pt")]) == 2
     assert "differ in input_size" in capsys.readouterr().err
+    # a render that leaves out a default (checkpoints from before speck_fraction) reads the input as one that
+    # names it; another interpolation does not
+    assert c.metadata.render["speck_fraction"] == 0.0
+    unnamed = tmp_path / "unnamed.pt"
+    save_checkpoint(unnamed, c.module, replace(c.metadata, render={k: v for k, v in c.metadata.render.items() if k != "speck_fraction"}))
+    assert soup_main([str(checkpoint), str(unnamed), "--out", str(tmp_path / "unnamed_soup.pt")]) == 0
+    nearest = tmp_path / "nearest.pt"
+    save_checkpoint(nearest, c.module, replace(c.metadata, render={**c.metadata.render, "interpolation": "nearest"}))
+    assert soup_main([str(checkpoint), str(nearest), "--out", str(tmp_path / "bad.pt")]) == 2
+    assert "differ in render" in capsys.readouterr().err
     # read at one size and stride, the same two average into a model that says it reads there
     read_there = tmp_path / "read_there.pt"
     size = c.metadata.input_size * 3 // 2

@@ -20,12 +20,20 @@ from typing import Any
 import torch
 
 from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, read_at, save_checkpoint
+from explorekit.nn.render import render_options
 from training.operating_point import fold_margin
 
 # Metadata that must agree once both are read at the requested size and stride: a soup of models that
 # encode, frame or label their input differently has no meaning.
 SAME_INPUT = ("architecture", "input_size", "class_names", "label_rule_version", "normalisation", "render", "encoding",
               "output_stride")
+
+
+def _input(classifier: Classifier, key: str) -> Any:
+    """One ``SAME_INPUT`` key of ``classifier``'s metadata; ``render`` as the options it renders with, defaults filled in,
+    so a checkpoint that names a default (``speck_fraction`` 0) reads its input as one that leaves it out."""
+    value = getattr(classifier.metadata, key)
+    return render_options(value) if key == "render" else value
 
 
 def trained_head(classifier: Classifier) -> dict[str, torch.Tensor]:
@@ -48,10 +56,10 @@ def soup(first: Path, second: Path, weight: float, out: Path, input_size: int | 
     if out.resolve() in (first.resolve(), second.resolve()):
         raise ValueError(f"--out {out} is one of the checkpoints averaged; write the soup beside them")
     a, b = (read_at(load_checkpoint(path), input_size, output_stride) for path in (first, second))
-    differ = [key for key in SAME_INPUT if getattr(a.metadata, key) != getattr(b.metadata, key)]
+    differ = [key for key in SAME_INPUT if _input(a, key) != _input(b, key)]
     if differ:
         raise ValueError(f"{first} and {second} differ in {', '.join(differ)}: "
-                         + "; ".join(f"{key} {getattr(a.metadata, key)!r} vs {getattr(b.metadata, key)!r}" for key in differ))
+                         + "; ".join(f"{key} {_input(a, key)!r} vs {_input(b, key)!r}" for key in differ))
     sa, sb = trained_head(a), trained_head(b)
     mismatched = sorted(name for name in sa.keys() | sb.keys() if name not in sa or name not in sb or sa[name].shape != sb[name].shape)
     if mismatched:
