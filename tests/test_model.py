@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -14,6 +16,7 @@ from explorekit.nn.model import (
     DEFAULT_CHECKPOINT,
     CheckpointError,
     CheckpointMetadata,
+    Classifier,
     build_model,
     configure_torch_threads,
     get_classifier,
@@ -21,7 +24,8 @@ from explorekit.nn.model import (
     save_checkpoint,
     weights_sha256,
 )
-from explorekit.nn.render import render_grid
+from explorekit.nn.render import frame_map_image, read_map_image, render_grid, render_options
+from training.data import load_framed_split
 
 
 def test_round_trip_keeps_weights_metadata_and_predictions(tmp_path) -> None:
@@ -146,3 +150,17 @@ def test_thread_count_is_explicit(monkeypatch) -> None:
             configure_torch_threads(0)
     finally:
         torch.set_num_threads(before)
+
+
+def test_a_render_that_names_no_interpolation_is_read_one_way_for_images_grids_and_training(tmp_path) -> None:
+    snapshot = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences" / "fr79" / "snapshot_15.png"
+    render = {"margin_fraction": 0.1}
+    classifier = Classifier(torch.nn.Identity(), CheckpointMetadata(input_size=128, render=render), "")
+    grey = read_map_image(snapshot)
+    nearest = frame_map_image(grey, 128, 0.1, "nearest").image
+    assert not np.array_equal(nearest, frame_map_image(grey, 128, 0.1, "levels").image)
+    np.testing.assert_array_equal(classifier.frame(grey).image, nearest)
+    (tmp_path / "map.png").write_bytes(snapshot.read_bytes())
+    rows = [{"path": "map.png", "split": "val", "label": "not-explored"}]
+    np.testing.assert_array_equal(load_framed_split(tmp_path, rows, "val", 128, render).images[0], nearest)
+    assert render_options(render)["interpolation"] == "nearest"

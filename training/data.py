@@ -20,7 +20,16 @@ import cv2
 import numpy as np
 
 from explorekit.nn.model import CLASS_NAMES
-from explorekit.nn.render import UNKNOWN_GREY, MapImageError, frame_map_image, read_map_image, sample_in_frame, shrink, snap_levels
+from explorekit.nn.render import (
+    DEFAULT_INTERPOLATION,
+    UNKNOWN_GREY,
+    MapImageError,
+    frame_map_image,
+    read_map_image,
+    sample_in_frame,
+    shrink,
+    snap_levels,
+)
 from training.artefacts import draw_artefacts
 
 
@@ -101,10 +110,11 @@ def load_framed_split(dataset: Path, rows: list[dict[str, str]], split: str, siz
     """``load_split`` with the maps framed as a checkpoint's ``render`` options say (its metadata, or ``training.train``'s config).
 
     One reading of those options for training, refit and recalibration, so a new option reaches all
-    three: ``interpolation`` (default ``levels``), ``margin_fraction`` (required; callers name the
+    three: ``interpolation`` (default ``render.DEFAULT_INTERPOLATION``, as for grids), ``margin_fraction`` (required; callers name the
     checkpoint that lacks it) and ``speck_fraction`` (default 0).
     """
-    return load_split(dataset, rows, split, size, max_images, str(render.get("interpolation", "levels")), float(render["margin_fraction"]),
+    interpolation = str(render.get("interpolation", DEFAULT_INTERPOLATION))
+    return load_split(dataset, rows, split, size, max_images, interpolation, float(render["margin_fraction"]),
                       workers, heat, float(render.get("speck_fraction", 0.0)))
 
 

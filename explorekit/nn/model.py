@@ -36,7 +36,7 @@ import torch
 import torchvision
 
 from explorekit.nn.input_encoding import ENCODINGS, encode
-from explorekit.nn.render import DEFAULT_MARGIN_M, DEFAULT_SIZE
+from explorekit.nn.render import DEFAULT_INTERPOLATION, DEFAULT_MARGIN_M, DEFAULT_SIZE
 
 if TYPE_CHECKING:
     from explorekit.engine.grid import OccupancyGrid
@@ -84,7 +84,7 @@ class CheckpointMetadata:
     normalisation: dict[str, list[float]] = field(
         default_factory=lambda: {"mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)}
     )
-    render: dict[str, Any] = field(default_factory=lambda: {"margin_m": DEFAULT_MARGIN_M, "interpolation": "nearest"})
+    render: dict[str, Any] = field(default_factory=lambda: {"margin_m": DEFAULT_MARGIN_M, "interpolation": DEFAULT_INTERPOLATION})
     encoding: str = "grey"
     output_stride: int = 32
 
@@ -149,7 +149,7 @@ class Classifier:
 
         options = self.metadata.render
         return frame_map_image(grey, self.input_size, float(options.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
-                               options.get("interpolation", "levels"), float(options.get("speck_fraction", 0.0)))
+                               options.get("interpolation", DEFAULT_INTERPOLATION), float(options.get("speck_fraction", 0.0)))
 
     def load_image(self, path: str | Path) -> np.ndarray:
         """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""

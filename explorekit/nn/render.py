@@ -54,6 +54,8 @@ KNOWN_NEIGHBOURS_MIN = 3
 WALL_LEVEL = 200
 Interpolation = Literal["nearest", "area", "walls", "levels"]
 INTERPOLATIONS: tuple[str, ...] = ("nearest", "area", "walls", "levels")
+# a checkpoint's ``render`` that names no interpolation was drawn with this one, for grids and map images alike
+DEFAULT_INTERPOLATION: Interpolation = "nearest"
 
 
 class MapImageError(ValueError):
@@ -245,7 +247,7 @@ def render_options(options: dict[str, Any]) -> dict[str, Any]:
     fraction = options.get("margin_fraction")
     return {"margin_m": float(options.get("margin_m", DEFAULT_MARGIN_M)),
             "margin_fraction": None if fraction is None else float(fraction),
-            "interpolation": str(options.get("interpolation", "nearest")),
+            "interpolation": str(options.get("interpolation", DEFAULT_INTERPOLATION)),
             "speck_fraction": float(options.get("speck_fraction", 0.0))}
 
 
