@@ -21,10 +21,10 @@ import numpy as np
 
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.render import (
-    DEFAULT_INTERPOLATION,
     UNKNOWN_GREY,
     MapImageError,
     frame_map_image,
+    frame_options,
     read_map_image,
     sample_in_frame,
     shrink,
@@ -110,12 +110,12 @@ def load_framed_split(dataset: Path, rows: list[dict[str, str]], split: str, siz
     """``load_split`` with the maps framed as a checkpoint's ``render`` options say (its metadata, or ``training.train``'s config).
 
     One reading of those options for training, refit and recalibration, so a new option reaches all
-    three: ``interpolation`` (default ``render.DEFAULT_INTERPOLATION``, as for grids), ``margin_fraction`` (required; callers name the
-    checkpoint that lacks it) and ``speck_fraction`` (default 0).
+    three, read as ``Classifier.frame`` reads them (``render.frame_options``); callers refuse a checkpoint
+    that names no ``margin_fraction``.
     """
-    interpolation = str(render.get("interpolation", DEFAULT_INTERPOLATION))
-    return load_split(dataset, rows, split, size, max_images, interpolation, float(render["margin_fraction"]),
-                      workers, heat, float(render.get("speck_fraction", 0.0)))
+    options = frame_options(render)
+    return load_split(dataset, rows, split, size, max_images, options["interpolation"], options["margin_fraction"],
+                      workers, heat, options["speck_fraction"])
 
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,

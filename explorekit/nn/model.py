@@ -145,11 +145,9 @@ class Classifier:
 
     def frame(self, grey: np.ndarray) -> RenderedMap:
         """The model input of an external grey map image (``render.frame_map_image``), with its pixel transform."""
-        from explorekit.nn.render import DEFAULT_MARGIN_FRACTION, frame_map_image
+        from explorekit.nn.render import frame_map_image, frame_options
 
-        options = self.metadata.render
-        return frame_map_image(grey, self.input_size, float(options.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
-                               options.get("interpolation", DEFAULT_INTERPOLATION), float(options.get("speck_fraction", 0.0)))
+        return frame_map_image(grey, self.input_size, **frame_options(self.metadata.render))
 
     def load_image(self, path: str | Path) -> np.ndarray:
         """A map image file brought to this model's input as its training images were (``render.load_map_image``)."""

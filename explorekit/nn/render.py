@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
@@ -247,6 +248,14 @@ def render_options(options: dict[str, Any]) -> dict[str, Any]:
     fraction = options.get("margin_fraction")
     return {"margin_m": float(options.get("margin_m", DEFAULT_MARGIN_M)),
             "margin_fraction": None if fraction is None else float(fraction),
+            "interpolation": str(options.get("interpolation", DEFAULT_INTERPOLATION)),
+            "speck_fraction": float(options.get("speck_fraction", 0.0))}
+
+
+def frame_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """A checkpoint's ``render`` metadata as keyword arguments of ``frame_map_image``, defaults filled in: the one
+    reading of it for map images, at inference and in training alike."""
+    return {"margin_fraction": float(options.get("margin_fraction", DEFAULT_MARGIN_FRACTION)),
             "interpolation": str(options.get("interpolation", DEFAULT_INTERPOLATION)),
             "speck_fraction": float(options.get("speck_fraction", 0.0))}
 
