@@ -327,6 +327,12 @@ def test_a_soup_averages_the_trained_heads_and_refuses_models_that_read_their_in
     state = made.module.state_dict()
     assert "operating_point" not in made.metadata.metrics
     assert [c["share"] for c in made.metadata.metrics["soup"]["checkpoints"]] == [0.25, 0.75]
+    # both inputs' training data travel with the soup, each beside the weights that saw it
+    inputs = made.metadata.training_data["soup"]
+    assert [(i["weights_sha256"], i["share"]) for i in inputs] == [(load_checkpoint(checkpoint).weights_sha256, 0.25),
+                                                                   (load_checkpoint(other).weights_sha256, 0.75)]
+    assert inputs[0]["training_data"] == load_checkpoint(checkpoint).metadata.training_data
+    assert inputs[1]["training_data"]["splits"]["train"]["images"] > 0
     # the two folded operating points are taken out before averaging: the heads average as trained
     torch.testing.assert_close(state["classifier.1.bias"].float(), base["classifier.1.bias"], atol=2e-3, rtol=0)
     torch.testing.assert_close(state["features.0.0.weight"].float(), base["features.0.0.weight"] + 0.375, atol=2e-3, rtol=0)

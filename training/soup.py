@@ -48,6 +48,9 @@ def soup(first: Path, second: Path, weight: float, out: Path, input_size: int | 
     """Write ``weight`` · ``first`` + (1 − ``weight``) · ``second`` to ``out`` (``first``'s metadata, no operating
     point, the soup recorded in its metrics); returns those metrics. Raises ``ValueError`` naming what differs.
 
+    The soup's ``training_data`` lists both inputs' own, each with its weight hash and share, so that a soup
+    of models trained on different data names every data set its weights have seen.
+
     With ``input_size`` and ``output_stride`` both checkpoints are read there first (``read_at``), so two
     fine-tunes of one lineage at different resolutions (a 256 px stride-16 stage and its 500 px stride-32
     continuation) average into a model read at a third; the weights have the same shapes at every reading."""
@@ -65,9 +68,12 @@ def soup(first: Path, second: Path, weight: float, out: Path, input_size: int | 
     if mismatched:
         raise ValueError(f"{first} and {second} hold different tensors: {mismatched[:5]}")
     a.module.load_state_dict({name: weight * sa[name] + (1.0 - weight) * sb[name] for name in sa})
+    inputs = ((first, a, weight), (second, b, 1.0 - weight))
     metrics = {"soup": {"checkpoints": [{"path": path.name, "weights_sha256": c.weights_sha256, "share": share}
-                                        for path, c, share in ((first, a, weight), (second, b, 1.0 - weight))]}}
-    save_checkpoint(out, a.module.half(), replace(a.metadata, metrics=metrics))
+                                        for path, c, share in inputs]}}
+    training_data = {"soup": [{"weights_sha256": c.weights_sha256, "share": share, "training_data": c.metadata.training_data}
+                              for _, c, share in inputs]}
+    save_checkpoint(out, a.module.half(), replace(a.metadata, metrics=metrics, training_data=training_data))
     return metrics
 
 
