@@ -86,3 +86,29 @@ def test_free_space_outside_the_region_is_ignored(final):
     assert label_snapshot(snapshot, final_with_streak, region=region).branch == "identical"
     with pytest.raises(ValueError, match="label region"):
         label_snapshot(snapshot, final, region=region[:5])
+
+
+def test_the_linear_downscale_counts_solid_gaps_and_drops_slivers(final):
+    """Six unseen one-cell slivers (1.1 % of the free cells, within one DBSCAN reach): the `any`
+    downscale grows each into a line of whole pixels and calls the map not-explored; the published code's
+    bilinear read drops them. A compact unseen room is not-explored either way."""
+    slivers = final.copy()
+    for c in range(100, 214, 19):
+        slivers[50:350, c] = UNKNOWN
+    linear = LabelRule(downscale="linear")
+    assert label_snapshot(slivers, final).missing_fraction < 0.02
+    assert (label_snapshot(slivers, final).label, label_snapshot(slivers, final).branch) == (NOT_EXPLORED, "large_cluster")
+    assert label_snapshot(slivers, final, linear).label == EXPLORED
+    # a sampled pixel needs solid gaps: on an 800-cell floor a 100 × 100 room (1.6 %) is 15 × 15 points
+    floor = np.pad(final[1:-1, 1:-1], 200, mode="edge")
+    floor[0, :] = floor[-1, :] = floor[:, 0] = floor[:, -1] = OCC
+    room = floor.copy()
+    room[303:403, 303:403] = UNKNOWN
+    decision = label_snapshot(room, floor, linear)
+    assert decision.missing_fraction < 0.02
+    assert (decision.label, decision.branch, decision.largest_cluster) == (NOT_EXPLORED, "large_cluster", 225)
+    assert label_snapshot(room, floor).largest_cluster > 225
+    assert linear.version == f"{LABEL_RULE_VERSION}(downscale=linear)"
+    assert "downscale=linear" in LabelRule(downscale="linear", min_cluster_points=500).version
+    with pytest.raises(ConfigError, match="labels.downscale='nearest' is not one of any, linear"):
+        LabelRule(downscale="nearest")

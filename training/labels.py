@@ -3,10 +3,15 @@
 1. More than ``max_missing_fraction`` (2%) of the final map's free cells are not free in the
    snapshot → ``not-explored``.
 2. No final free cell is missing (an identical map) → ``explored``.
-3. Otherwise the mask of missing free cells is downscaled to ``scale`` (15%) — a downscaled pixel
-   is set when any cell under it is missing — and clustered with DBSCAN (``eps`` 10,
-   ``min_samples`` 10, scikit-learn): a largest cluster of more than ``min_cluster_points`` (60)
-   points means a whole room or corridor is missing → ``not-explored``; else ``explored``.
+3. Otherwise the mask of missing free cells is downscaled to ``scale`` (15%) and clustered with
+   DBSCAN (``eps`` 10, ``min_samples`` 10, scikit-learn): a largest cluster of more than
+   ``min_cluster_points`` (60) points means a whole room or corridor is missing → ``not-explored``;
+   else ``explored``. ``downscale`` says which downscaled pixels are points:
+   - ``any`` (the default): a pixel is set when any cell under it is missing;
+   - ``linear``, as the published labelling code does it: the free/unknown difference (254 − 205 = 49
+     grey levels) is resized bilinearly in 8 bits and a pixel is set where it reads the full 49, so
+     a pixel counts only where the missing cells around its sample point fill it. Slivers along
+     walls and scattered specks, which ``any`` grows into whole pixels, drop out.
 
 Snapshot and final map are occupancy arrays of one run, so they share one frame cell for cell.
 Generation passes the run's reachable area as ``region``: free cells outside it (free space seen
@@ -28,6 +33,9 @@ from explorekit.nn.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
 from explorekit.validation import ConfigError, check_range
 
 LABEL_RULE_VERSION = "luperto2024-dbscan-v1/reachable-area"
+DOWNSCALES = ("any", "linear")
+# The grey step between free (254) and unknown (205) in a map image: the published code's missing mark.
+FREE_UNKNOWN_GREY_STEP = 49
 
 
 @dataclass(frozen=True)
@@ -39,8 +47,11 @@ class LabelRule:
     eps: float = 10.0
     min_samples: int = 10
     min_cluster_points: int = 60
+    downscale: str = "any"
 
     def __post_init__(self) -> None:
+        if self.downscale not in DOWNSCALES:
+            raise ConfigError(f"labels.downscale={self.downscale!r} is not one of {', '.join(DOWNSCALES)}")
         check_range("labels.max_missing_fraction", self.max_missing_fraction, low=0.0, high=1.0)
         check_range("labels.scale", self.scale, low=0.0, high=1.0, low_open=True)
         check_range("labels.eps", self.eps, low=0.0, low_open=True)
@@ -52,8 +63,10 @@ class LabelRule:
         """``LABEL_RULE_VERSION``, with the thresholds appended when they are not the published ones."""
         if self == LabelRule():
             return LABEL_RULE_VERSION
+        if self == LabelRule(downscale=self.downscale):
+            return f"{LABEL_RULE_VERSION}(downscale={self.downscale})"
         return (f"{LABEL_RULE_VERSION}(missing={self.max_missing_fraction},scale={self.scale},eps={self.eps},"
-                f"min_samples={self.min_samples},cluster={self.min_cluster_points})")
+                f"min_samples={self.min_samples},cluster={self.min_cluster_points},downscale={self.downscale})")
 
 
 @dataclass(frozen=True)
@@ -94,8 +107,7 @@ def label_snapshot(snapshot: np.ndarray, final: np.ndarray, rule: LabelRule = La
         return LabelDecision(NOT_EXPLORED, fraction, 0, "missing_fraction")
     if count == 0:
         return LabelDecision(EXPLORED, 0.0, 0, "identical")
-    small = cv2.resize(missing.astype(np.float32), None, fx=rule.scale, fy=rule.scale, interpolation=cv2.INTER_AREA)
-    points = np.argwhere(small > 0)
+    points = _downscaled_points(missing, rule)
     if len(points) == 0:
         return LabelDecision(EXPLORED, fraction, 0, "small_cluster")
     clusters = DBSCAN(eps=rule.eps, min_samples=rule.min_samples).fit_predict(points)
@@ -104,6 +116,16 @@ def label_snapshot(snapshot: np.ndarray, final: np.ndarray, rule: LabelRule = La
     if largest > rule.min_cluster_points:
         return LabelDecision(NOT_EXPLORED, fraction, largest, "large_cluster")
     return LabelDecision(EXPLORED, fraction, largest, "small_cluster")
+
+
+def _downscaled_points(missing: np.ndarray, rule: LabelRule) -> np.ndarray:
+    """The (row, column) points of the boolean ``missing`` mask downscaled to ``rule.scale`` (``rule.downscale``)."""
+    if rule.downscale == "any":
+        small = cv2.resize(missing.astype(np.float32), None, fx=rule.scale, fy=rule.scale, interpolation=cv2.INTER_AREA)
+        return np.argwhere(small > 0)
+    size = (int(missing.shape[1] * rule.scale), int(missing.shape[0] * rule.scale))
+    small = cv2.resize(missing.astype(np.uint8) * FREE_UNKNOWN_GREY_STEP, size, interpolation=cv2.INTER_LINEAR)
+    return np.argwhere(small == FREE_UNKNOWN_GREY_STEP)
 
 
 def rule_from_mapping(values: dict) -> LabelRule:

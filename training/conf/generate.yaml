@@ -21,6 +21,7 @@ labels:                   # the published rule (training/labels.py), applied on 
   eps: 10.0
   min_samples: 10
   min_cluster_points: 60
+  downscale: any         # any | linear (the published code's bilinear read; training/labels.py)
 realism:                  # per-episode sensor noise, drawn uniformly (beams: one of)
   noise_sigma_m: [0.005, 0.08]
   dropout: [0.0, 0.15]
