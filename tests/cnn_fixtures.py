@@ -17,6 +17,8 @@ from explorekit.engine.grid import CellState, OccupancyGrid
 from explorekit.nn.render import render_grid
 
 REPO = Path(__file__).resolve().parents[1]
+# The real robot runs beside the repository (never trained on).
+REAL_RUNS = REPO.parent / "shared" / "maps" / "real_sequences"
 KTH_MAP = REPO / "plugins" / "explorekit_maps" / "data" / "kth" / "50052750.png"
 KTH_RESOLUTION_M = 0.1
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
+from cnn_fixtures import REAL_RUNS, kth_grid, make_checkpoint, partially_known
 from explorekit.nn.cam import CamError, fast_gradcam, fast_path_problem, frozen_p_explored, library_cam, resolve_layer
 from explorekit.nn.frozen_features import frozen_features
-from explorekit.nn.model import load_checkpoint
-from explorekit.nn.render import render_grid
+from explorekit.nn.model import DEFAULT_CHECKPOINT, load_checkpoint
+from explorekit.nn.render import read_map_image, render_grid
 
 SIZE = 224
 
@@ -61,6 +61,20 @@ def test_library_leaves_no_hooks_or_gradients_on_the_shared_model(classifier, ma
     layer = classifier.module.features[-1]
     assert not layer._forward_hooks
     assert all(p.grad is None for p in classifier.module.parameters())
+
+
+def test_forward_only_grad_cam_plus_plus_equals_the_library_on_the_shipped_checkpoint_and_a_real_map() -> None:
+    shipped = load_checkpoint(DEFAULT_CHECKPOINT)
+    snapshot = shipped.preprocess(shipped.frame(read_map_image(REAL_RUNS / "fr79" / "snapshot_05.png")).image)
+    fast, library = fast_gradcam(shipped, snapshot, method="gradcam_pp"), library_cam(shipped, snapshot, "gradcam_pp")
+    assert np.abs(fast.heat - library.heat).max() < 1e-4
+    assert fast.p_explored == pytest.approx(library.p_explored, abs=1e-5)
+    eager = fast_gradcam(shipped, snapshot, method="gradcam_pp", frozen=False)
+    assert np.abs(eager.heat - library.heat).max() < 1e-5
+    # Grad-CAM++ is not Grad-CAM under another name: the pixel weights move the heat
+    assert np.abs(fast.heat - fast_gradcam(shipped, snapshot).heat).max() > 0.05
+    with pytest.raises(CamError, match="'scorecam' is not one of"):
+        fast_gradcam(shipped, snapshot, method="scorecam")  # type: ignore[arg-type]
 
 
 def test_grad_cam_plus_plus_gives_a_heatmap_in_unit_range(classifier, map_input) -> None:

@@ -14,6 +14,7 @@ from cnn_fixtures import REPO, kth_grid, make_checkpoint, partially_known
 from explorekit.nn.cam import CamError, ClassifierSaliencyMap
 from explorekit.nn.model import CheckpointError
 from explorekit.nn.render import grid_digest, render_grid
+from explorekit.validation import ConfigError
 from explorekit_saliency import (
     GradCamPlusPlusSaliency,
     GradCamSaliency,
@@ -73,10 +74,12 @@ def test_classifier_providers_give_valid_tagged_saliency(checkpoint, grids, cls,
     assert 0.0 <= saliency.p_explored <= 1.0
 
 
-def test_gradcam_fast_and_library_paths_agree(checkpoint, grids) -> None:
-    fast = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, impl="fast"))
-    library = GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, impl="pytorch_grad_cam"))
+@pytest.mark.parametrize("cls", [GradCamSaliency, GradCamPlusPlusSaliency])
+def test_fast_and_library_paths_agree(checkpoint, grids, cls) -> None:
+    fast = cls(cls.Config(checkpoint=checkpoint, impl="fast"))
+    library = cls(cls.Config(checkpoint=checkpoint, impl="pytorch_grad_cam"))
     assert fast.uses_fast_path and not library.uses_fast_path
+    assert cls(cls.Config(checkpoint=checkpoint)).uses_fast_path  # auto
     a, b = fast.compute(grids[0]), library.compute(grids[0])
     assert np.abs(a.heat - b.heat).max() < 1e-4
     # the fast path folds BatchNorm into the convolutions: the same network up to fp32 rounding
@@ -90,6 +93,9 @@ def test_auto_falls_back_to_the_library_off_the_last_block_and_fast_refuses(chec
         GradCamSaliency(GradCamSaliency.Config(checkpoint=checkpoint, impl="fast", target_layer="features.6"))
     with pytest.raises(CamError, match="no submodule"):
         GradCamPlusPlusSaliency(GradCamPlusPlusSaliency.Config(checkpoint=checkpoint, target_layer="head.0"))
+    assert not GradCamPlusPlusSaliency(GradCamPlusPlusSaliency.Config(checkpoint=checkpoint, target_layer="features.6")).uses_fast_path
+    with pytest.raises(ConfigError, match="saliency.impl"):
+        GradCamPlusPlusSaliency.Config(checkpoint=checkpoint, impl="backward")
 
 
 def test_random_is_seeded_matches_gradcam_values_and_ignores_the_layout(checkpoint, grids) -> None:

@@ -4,9 +4,12 @@ Two ways to a Grad-CAM heatmap of the ``not-explored`` class:
 
 * ``fast_gradcam`` — forward only, by default through a frozen TorchScript copy of the features.
   When the target layer is the last feature block and the net ends in global average pooling →
-  (dropout) → linear, d logit_c / d A_k(i, j) = w_{c,k} / (H·W) at every pixel, so Grad-CAM's channel
-  weights are w_{c,k} / (H·W) and Grad-CAM equals CAM: ReLU(Σ_k w_{c,k} A_k / (H·W)).
-  ``normalise_like_library`` then scales and resizes it exactly as pytorch-grad-cam does, so the two agree to float rounding.
+  (dropout) → linear, d logit_c / d A_k(i, j) = g_k = w_{c,k} / (H·W) at every pixel, so Grad-CAM's channel
+  weights are g_k and Grad-CAM equals CAM: ReLU(Σ_k w_{c,k} A_k / (H·W)). Grad-CAM++'s weights
+  (Chattopadhay et al. 2018, eq. 19, as pytorch-grad-cam computes them) are then closed-form too:
+  with a constant gradient, α_k = g_k² / (2 g_k² + g_k³ Σ_ij A_k(i, j) + ε) at every pixel, and the
+  weight is H·W · ReLU(g_k) · α_k.
+  ``normalise_like_library`` then scales and resizes the map exactly as pytorch-grad-cam does, so the two agree to float rounding.
 * ``library_cam`` — pytorch-grad-cam's ``GradCAM`` or ``GradCAMPlusPlus`` (forward + backward) on
   any target layer.
 
@@ -30,10 +33,13 @@ from explorekit.nn.saliency import SaliencyMap
 DEFAULT_TARGET_LAYER = "features.-1"
 # scale_cam_image's normalisation epsilon; matching it keeps the fast path equal to the library.
 _LIBRARY_EPS = 1e-7
+# GradCAMPlusPlus.get_cam_weights' epsilon in the denominator of α.
+_LIBRARY_PLUSPLUS_EPS = 1e-6
 # Float rounding may overshoot [0, 1] by this much; more than that is a bug, not rounding.
 _RANGE_TOLERANCE = 1e-5
 
 CamMethod = Literal["gradcam", "gradcam_pp"]
+CAM_METHODS: tuple[CamMethod, ...] = ("gradcam", "gradcam_pp")
 
 
 class CamError(ValueError):
@@ -103,27 +109,41 @@ def fast_path_problem(model: torch.nn.Module, layer: torch.nn.Module) -> str | N
 
 
 def fast_gradcam(
-    classifier: Classifier, input_tensor: torch.Tensor, target_class: int = NOT_EXPLORED, *, frozen: bool = True
+    classifier: Classifier, input_tensor: torch.Tensor, target_class: int = NOT_EXPLORED, *, frozen: bool = True,
+    method: CamMethod = "gradcam",
 ) -> CamResult:
-    """Grad-CAM of ``target_class`` on ``model.features[-1]`` from one forward pass, no backward.
+    """Grad-CAM (or, with ``method="gradcam_pp"``, Grad-CAM++) of ``target_class`` on ``model.features[-1]``
+    from one forward pass, no backward.
 
     ``frozen`` runs the features through the classifier's frozen TorchScript copy
     (``explorekit.nn.frozen_features``: BatchNorm folded, fused kernels), else through the eager module.
-    Raises ``CamError`` when the network is not one where this equals Grad-CAM.
+    Raises ``CamError`` when the network is not one where this equals the library's CAM.
     """
+    if method not in CAM_METHODS:
+        raise CamError(f"CAM method {method!r} is not one of {list(CAM_METHODS)}")
     model = classifier.module
     problem = fast_path_problem(model, model.features[-1])
     if problem:
-        raise CamError(f"the forward-only Grad-CAM is not exact here: {problem}; use impl=pytorch_grad_cam")
+        raise CamError(f"the forward-only CAM is not exact here: {problem}; use impl=pytorch_grad_cam")
     features = frozen_features(classifier, input_tensor) if frozen else model.features
     with torch.inference_mode():
         activations = features(input_tensor)
         logits = model.classifier(torch.flatten(model.avgpool(activations), 1))
         linear = model.classifier[-1] if isinstance(model.classifier, torch.nn.Sequential) else model.classifier
         h, w = activations.shape[-2:]
-        weights = linear.weight[target_class] / (h * w)
+        gradient = linear.weight[target_class].float() / (h * w)
+        weights = gradient if method == "gradcam" else _plusplus_weights(gradient, activations[0], h * w)
         cam = torch.einsum("k,kij->ij", weights, activations[0]).clamp_min_(0).numpy()
     return _result(normalise_like_library(cam, tuple(input_tensor.shape[-2:])), logits)
+
+
+def _plusplus_weights(gradient: torch.Tensor, activations: torch.Tensor, cells: int) -> torch.Tensor:
+    """Grad-CAM++'s channel weights for a gradient ``gradient`` (one value per channel) that is the same at every
+    one of the ``cells`` pixels of ``activations`` (K, H, W), in pytorch-grad-cam's order of operations."""
+    squared = gradient * gradient
+    alpha = squared / (2 * squared + activations.sum(dim=(1, 2)) * (squared * gradient) + _LIBRARY_PLUSPLUS_EPS)
+    alpha = torch.where(gradient != 0, alpha, torch.zeros_like(alpha))
+    return cells * gradient.clamp_min(0) * alpha
 
 
 def frozen_p_explored(classifier: Classifier, input_tensor: torch.Tensor) -> float:
