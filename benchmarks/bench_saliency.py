@@ -1,7 +1,7 @@
 """ms per saliency map at 500×500 on this CPU: pytorch-grad-cam Grad-CAM, Grad-CAM++ and the forward-only
-fast path (frozen TorchScript, the default, and eager).
+fast path (frozen TorchScript, the default, and eager; Grad-CAM++ through the frozen copy too).
 
-All four run in one process on the same model and the same input (a rendered, partially explored
+All five run in one process on the same model and the same input (a rendered, partially explored
 bundled map), interleaved round by round so that background load hits them alike; the median of
 ``--repeats`` rounds is reported after ``--warmup`` rounds. The weights are the trained checkpoint
 when it exists, else a seeded untrained B1 whose BatchNorm statistics are calibrated on map images
@@ -100,6 +100,7 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
         "pytorch_grad_cam_gradcam_pp": lambda: library_cam(net, x, "gradcam_pp"),
         "fast_path_gradcam": lambda: fast_gradcam(net, x),
         "fast_path_gradcam_eager": lambda: fast_gradcam(net, x, frozen=False),
+        "fast_path_gradcam_pp": lambda: fast_gradcam(net, x, method="gradcam_pp"),
     }
     start = time.perf_counter()
     fast_gradcam(net, x)
@@ -122,6 +123,7 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
     library = library_cam(net, x, "gradcam").heat
     diff = float(np.abs(heat - library).max())
     eager_diff = float(np.abs(fast_gradcam(net, x, frozen=False).heat - library).max())
+    plusplus_diff = float(np.abs(fast_gradcam(net, x, method="gradcam_pp").heat - library_cam(net, x, "gradcam_pp").heat).max())
     median = {name: statistics.median(values) for name, values in times.items()}
     return {
         "image_size": size,
@@ -136,6 +138,7 @@ def run(repeats: int = 15, warmup: int = 2, size: int = 500, threads: int | None
         "speedup_frozen_vs_eager_fast_path": median["fast_path_gradcam_eager"] / median["fast_path_gradcam"],
         "max_abs_diff_fast_vs_gradcam": diff,
         "max_abs_diff_eager_fast_vs_gradcam": eager_diff,
+        "max_abs_diff_fast_vs_gradcam_pp": plusplus_diff,
         "frozen_build_and_first_call_s": build_s,
         "render_and_areas_ms": post_ms,
         "machine": {
@@ -167,7 +170,7 @@ def main() -> None:
     print(f"frozen TorchScript copy: built in {result['frozen_build_and_first_call_s']:.1f} s, "
           f"{result['speedup_frozen_vs_eager_fast_path']:.2f}× the eager fast path")
     print(f"max |fast − pytorch-grad-cam| = {result['max_abs_diff_fast_vs_gradcam']:.2e} "
-          f"(eager: {result['max_abs_diff_eager_fast_vs_gradcam']:.2e}); "
+          f"(eager: {result['max_abs_diff_eager_fast_vs_gradcam']:.2e}; Grad-CAM++: {result['max_abs_diff_fast_vs_gradcam_pp']:.2e}); "
           f"render + areas: {result['render_and_areas_ms']:.1f} ms")
     args.output.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.output}")

@@ -94,6 +94,8 @@ def rows(report: dict[str, Any]) -> list[tuple[str, str, str]]:
             ("saliency map 500×500, forward-only fast path, eager network", f"{ms['fast_path_gradcam_eager']:.0f} ms", ""),
             ("saliency map 500×500, forward-only fast path through the frozen TorchScript copy (the default)",
              f"{ms['fast_path_gradcam']:.0f} ms", f"≤ 200 ms ({saliency['speedup_fast_vs_gradcam']:.1f}× the library)"),
+            ("saliency map 500×500, forward-only Grad-CAM++ through the frozen copy (the gradcam_pp default)",
+             f"{ms['fast_path_gradcam_pp']:.0f} ms", f"{ms['pytorch_grad_cam_gradcam_pp'] / ms['fast_path_gradcam_pp']:.1f}× the library"),
         ]
     gym = report.get("bench_gym")
     if gym:
