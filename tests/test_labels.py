@@ -110,5 +110,5 @@ def test_the_linear_downscale_counts_solid_gaps_and_drops_slivers(final):
     assert label_snapshot(room, floor).largest_cluster > 225
     assert linear.version == f"{LABEL_RULE_VERSION}(downscale=linear)"
     assert "downscale=linear" in LabelRule(downscale="linear", min_cluster_points=500).version
-    with pytest.raises(ConfigError, match="labels.downscale='nearest' is not one of any, linear"):
+    with pytest.raises(ConfigError, match="labels.downscale='nearest' must be one of 'any', 'linear'"):
         LabelRule(downscale="nearest")

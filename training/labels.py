@@ -30,7 +30,7 @@ from sklearn.cluster import DBSCAN
 
 from explorekit.engine.grid import CellState
 from explorekit.nn.model import CLASS_NAMES, EXPLORED, NOT_EXPLORED
-from explorekit.validation import ConfigError, check_range
+from explorekit.validation import ConfigError, check_choice, check_range
 
 LABEL_RULE_VERSION = "luperto2024-dbscan-v1/reachable-area"
 DOWNSCALES = ("any", "linear")
@@ -50,8 +50,7 @@ class LabelRule:
     downscale: str = "any"
 
     def __post_init__(self) -> None:
-        if self.downscale not in DOWNSCALES:
-            raise ConfigError(f"labels.downscale={self.downscale!r} is not one of {', '.join(DOWNSCALES)}")
+        check_choice("labels.downscale", self.downscale, DOWNSCALES)
         check_range("labels.max_missing_fraction", self.max_missing_fraction, low=0.0, high=1.0)
         check_range("labels.scale", self.scale, low=0.0, high=1.0, low_open=True)
         check_range("labels.eps", self.eps, low=0.0, low_open=True)
