@@ -119,8 +119,7 @@ def fast_gradcam(
     (``explorekit.nn.frozen_features``: BatchNorm folded, fused kernels), else through the eager module.
     Raises ``CamError`` when the network is not one where this equals the library's CAM.
     """
-    if method not in CAM_METHODS:
-        raise CamError(f"CAM method {method!r} is not one of {list(CAM_METHODS)}")
+    _check_method(method)
     model = classifier.module
     problem = fast_path_problem(model, model.features[-1])
     if problem:
@@ -131,10 +130,15 @@ def fast_gradcam(
         logits = model.classifier(torch.flatten(model.avgpool(activations), 1))
         linear = model.classifier[-1] if isinstance(model.classifier, torch.nn.Sequential) else model.classifier
         h, w = activations.shape[-2:]
-        gradient = linear.weight[target_class].float() / (h * w)
+        gradient = linear.weight[target_class] / (h * w)
         weights = gradient if method == "gradcam" else _plusplus_weights(gradient, activations[0], h * w)
         cam = torch.einsum("k,kij->ij", weights, activations[0]).clamp_min_(0).numpy()
     return _result(normalise_like_library(cam, tuple(input_tensor.shape[-2:])), logits)
+
+
+def _check_method(method: str) -> None:
+    if method not in CAM_METHODS:
+        raise CamError(f"CAM method {method!r} is not one of {list(CAM_METHODS)}")
 
 
 def _plusplus_weights(gradient: torch.Tensor, activations: torch.Tensor, cells: int) -> torch.Tensor:
@@ -174,9 +178,8 @@ def library_cam(
     from pytorch_grad_cam import GradCAM, GradCAMPlusPlus
     from pytorch_grad_cam.utils.model_targets import ClassifierOutputTarget
 
+    _check_method(method)
     cam_classes = {"gradcam": GradCAM, "gradcam_pp": GradCAMPlusPlus}
-    if method not in cam_classes:
-        raise CamError(f"CAM method {method!r} is not one of {sorted(cam_classes)}")
     model = classifier.module
     layer = resolve_layer(model, target_layer)
     # Not ``with cam:``: the library's __exit__ swallows IndexError. Release its hooks ourselves so
