@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
 
-from cnn_fixtures import kth_grid, make_checkpoint, partially_known
+from cnn_fixtures import REAL_RUNS, kth_grid, make_checkpoint, partially_known
 from explorekit.engine.frontiers import frontier_mask
 from explorekit.nn.input_encoding import encode
 from explorekit.nn.model import CheckpointError, CheckpointMetadata, load_checkpoint
 from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, load_map_image, render_grid
-
-REAL_RUNS = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences"
 
 
 def test_frontier_channel_marks_free_pixels_beside_unknown_and_the_wall_channel_marks_walls() -> None:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
 import torchvision
 
-from cnn_fixtures import calibrated_state_dict, kth_grid, make_checkpoint, partially_known
+from cnn_fixtures import REAL_RUNS, calibrated_state_dict, kth_grid, make_checkpoint, partially_known
 from explorekit.nn.model import (
     CHECKPOINT_FORMAT,
     CLASS_NAMES,
@@ -153,7 +151,7 @@ def test_thread_count_is_explicit(monkeypatch) -> None:
 
 
 def test_a_render_that_names_no_interpolation_is_read_one_way_for_images_grids_and_training(tmp_path) -> None:
-    snapshot = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences" / "fr79" / "snapshot_15.png"
+    snapshot = REAL_RUNS / "fr79" / "snapshot_15.png"
     render = {"margin_fraction": 0.1}
     classifier = Classifier(torch.nn.Identity(), CheckpointMetadata(input_size=128, render=render), "")
     grey = read_map_image(snapshot)

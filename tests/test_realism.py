@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
+from cnn_fixtures import REAL_RUNS
 from explorekit.engine.grid import CellState, OccupancyGrid
 from explorekit.nn.render import FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY, frame_map_image, known_box, published_format, snap_levels
 from training.conf_io import load_config
@@ -24,8 +24,7 @@ from training.realism import (
     wall_runs,
 )
 
-REAL = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences"
-needs_real = pytest.mark.skipif(not REAL.is_dir(), reason=f"the real snapshots are not at {REAL} (shared/ beside the repository)")
+needs_real = pytest.mark.skipif(not REAL_RUNS.is_dir(), reason=f"the real snapshots are not at {REAL_RUNS} (shared/ beside the repository)")
 
 
 def test_published_format_puts_the_whole_grid_in_a_wide_margin_with_every_grey_level(main_map):
@@ -70,9 +69,9 @@ def test_unknown_specks_are_small_enclosed_unknown_regions():
 
 @needs_real
 def test_real_snapshots_have_three_levels_thin_walls_and_specks():
-    images = real_images(REAL)
+    images = real_images(REAL_RUNS)
     assert len(images) >= 40
-    path = REAL / "intel" / "snapshot_23.png"
+    path = REAL_RUNS / "intel" / "snapshot_23.png"
     grey = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
     stats = image_stats(grey, REAL_METRES_PER_PIXEL)
     assert stats["raw_grey_levels"] == 3 and stats["raw_intermediate_share"] == 0.0
@@ -103,7 +102,7 @@ def test_a_published_data_set_with_slam_error_and_clutter_is_compared_with_the_r
     assert np.unique(cv2.imread(str(first), cv2.IMREAD_GRAYSCALE)).size > 10
     building = first.name.split("__")[0]
     assert mpp == published_metres_per_pixel(dataset / "maps" / building / f"{building}.yaml", 200)
-    stats = compare(REAL, {"slam+clutter": dataset}, tmp_path / "out")
+    stats = compare(REAL_RUNS, {"slam+clutter": dataset}, tmp_path / "out")
     assert stats["real"]["images"] >= 40 and stats["slam+clutter"]["images"] == len(images)
     table = (tmp_path / "out" / "realism.md").read_text()
     assert "| statistic | real | slam+clutter |" in table and "unknown specks per m² free" in table

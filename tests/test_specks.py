@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 
-from cnn_fixtures import kth_grid, partially_known
+from cnn_fixtures import REAL_RUNS, kth_grid, partially_known
 from explorekit.engine.grid import CellState
 from explorekit.nn.model import load_checkpoint
 from explorekit.nn.render import FREE_GREY, UNKNOWN_GREY, frame_map_image, read_map_image, render_grid, snap_levels
 from explorekit.nn.specks import fill_specks
 
-SNAPSHOT = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences" / "fr79" / "snapshot_15.png"
+SNAPSHOT = REAL_RUNS / "fr79" / "snapshot_15.png"
 
 
 def _unknown_components(grey: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 
+from cnn_fixtures import REAL_RUNS
 from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
 from training.acceptance import real_runs
@@ -30,8 +31,6 @@ from training.refit import main as refit_main
 from training.soup import main as soup_main
 from training.soup import trained_head
 from training.train import preprocess_batch, train
-
-REAL_RUNS = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real_sequences"
 
 
 @pytest.fixture(scope="module")
