@@ -72,6 +72,42 @@ def test_generate_writes_labelled_snapshots_and_manifest(dataset):
         assert last["label"] == "explored" and last["branch"] == "identical"
 
 
+def test_missing_maps_mark_what_each_not_explored_snapshot_still_misses(tmp_path):
+    folder = tmp_path / "missing"
+    generate(load_config("generate_tiny", [f"dataset_dir={folder}", "missing_maps=true"]))
+    rows = _rows(folder)
+    assert tuple(rows[0]) == (*MANIFEST_FIELDS, "missing")
+    assert all(bool(r["missing"]) == (r["label"] == "not-explored") for r in rows)
+    for row in (r for r in rows if r["missing"]):
+        image = cv2.imread(str(folder / row["path"]), cv2.IMREAD_UNCHANGED)
+        missing = cv2.imread(str(folder / row["missing"]), cv2.IMREAD_UNCHANGED)
+        assert missing.shape == image.shape and set(np.unique(missing)) <= {0, 255}
+        # a marked pixel holds a cell the snapshot does not know yet, so it is not wholly free (area averaging
+        # rounds a pixel back to free only when that cell barely overlaps it)
+        assert (missing > 0).any() and np.mean(image[missing > 0] < 254) >= 0.99
+    run = [r for r in rows if r["missing"] and r["building"] == rows[0]["building"]]
+    assert float(run[0]["missing_fraction"]) > float(run[-1]["missing_fraction"])
+    heats = load_framed_split(folder, rows, "train", 64, {"margin_fraction": 0.1}, heat=True, missing_heat_max_fraction=1.0).heat
+    assert heats is not None and heats.any()
+    plain = load_framed_split(folder, rows, "train", 64, {"margin_fraction": 0.1}, heat=True).heat
+    assert plain is not None and not plain.any()
+    # trained towards, the missing maps change the weights that the label loss alone gives
+    towards = load_checkpoint(_train(folder, tmp_path / "towards", "saliency_weight=1.0", "missing_heat_max_fraction=1.0"))
+    alone = load_checkpoint(_train(folder, tmp_path / "alone"))
+    assert towards.metadata.training_data["config"]["missing_heat_max_fraction"] == 1.0
+    weights = [dict(c.module.named_parameters())["features.0.0.weight"] for c in (towards, alone)]
+    assert not torch.equal(*weights)
+
+
+def test_missing_heat_needs_missing_maps(dataset, tmp_path):
+    with pytest.raises(DatasetError, match="missing_heat_max_fraction=0.05 needs missing maps.*missing_maps=true"):
+        _train(dataset, tmp_path / "no_missing", "missing_heat_max_fraction=0.05", "saliency_weight=0.5")
+    with pytest.raises(ConfigError, match="missing_heat_max_fraction=0.05 gives reference heat that only saliency_weight"):
+        _train(dataset, tmp_path / "untrained", "missing_heat_max_fraction=0.05")
+    with pytest.raises(ConfigError, match="missing_heat_max_fraction"):
+        _train(dataset, tmp_path / "bad_bound", "missing_heat_max_fraction=2.0", "saliency_weight=0.5")
+
+
 def test_generate_rerun_skips_finished_episodes(dataset):
     before = {p: p.stat().st_mtime_ns for p in dataset.glob("*/*/*.png")}
     generate(load_config("generate_tiny", [f"dataset_dir={dataset}"]))

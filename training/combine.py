@@ -1,7 +1,7 @@
 """Several data sets trained on as one: ``python -m training.combine OUT DATASET [DATASET ...]``.
 
 Writes ``OUT/manifest.csv`` with every row of every ``DATASET/manifest.csv``, its ``path`` (and
-``saliency``) rewritten relative to ``OUT`` so no image is copied, its ``source`` set to the data set's
+``saliency``, ``missing``) rewritten relative to ``OUT`` so no image is copied, its ``source`` set to the data set's
 folder name, and ``building`` prefixed with it where two data sets name the same building (so
 episode balancing and the split check never merge two buildings). The label rule of the data sets
 (``generate_config.json``) must agree; it is written to ``OUT``. Splits are kept as they are, so the
@@ -19,7 +19,7 @@ from pathlib import Path
 
 from training.data import DatasetError, generation_config, read_manifest
 
-PATH_COLUMNS = ("path", "saliency")
+PATH_COLUMNS = ("path", "saliency", "missing")
 
 
 def _label_rule(datasets: list[Path]) -> dict[str, object]:

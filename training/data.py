@@ -75,11 +75,13 @@ def generation_config(dataset: Path) -> dict[str, Any]:
 
 def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,
                interpolation: str = "levels", margin_fraction: float = 0.1, workers: int = 1, heat: bool = False,
-               speck_fraction: float = 0.0) -> SplitData:
+               speck_fraction: float = 0.0, missing_heat_max_fraction: float | None = None) -> SplitData:
     """The images of ``split`` framed at ``size`` × ``size`` (``render.frame_map_image``); at most ``max_images`` (evenly spaced).
 
     With ``heat``, each row's ``saliency`` image (a heat map over the whole map image, any size) is
-    resized to the map image and drawn into the same frame. ``workers`` threads decode in parallel
+    resized to the map image and drawn into the same frame; with ``missing_heat_max_fraction`` too, a row
+    without one that misses at most that share of its final free cells takes its ``missing`` map instead
+    (``training.missing_maps``). ``workers`` threads decode in parallel
     (OpenCV releases the GIL): a GPU machine's cores read a data set of 500 px PNGs in seconds.
     """
     chosen = [r for r in rows if r["split"] == split]
@@ -92,8 +94,9 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
         grey = read_map_image(dataset / chosen[i]["path"])
         framed = frame_map_image(grey, size, margin_fraction, interpolation, speck_fraction)  # type: ignore[arg-type]
         images[i] = framed.image
-        if heats is not None and chosen[i].get("saliency"):
-            source = cv2.resize(read_map_image(dataset / chosen[i]["saliency"]), grey.shape[::-1], interpolation=cv2.INTER_LINEAR)
+        reference = reference_heat(chosen[i], missing_heat_max_fraction) if heats is not None else None
+        if heats is not None and reference:
+            source = cv2.resize(read_map_image(dataset / reference), grey.shape[::-1], interpolation=cv2.INTER_LINEAR)
             heats[i] = sample_in_frame(source, framed.transform, 0)
 
     try:
@@ -105,8 +108,19 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
     return SplitData(split, images, labels, chosen, heats)
 
 
+def reference_heat(row: Mapping[str, str], missing_heat_max_fraction: float | None = None) -> str | None:
+    """The image a row's CAM is trained towards: its ``saliency`` heat, else (with ``missing_heat_max_fraction``)
+    its ``missing`` map when it misses at most that share of its final free cells; None when it has neither."""
+    if row.get("saliency"):
+        return row["saliency"]
+    if missing_heat_max_fraction is not None and row.get("missing") and float(row["missing_fraction"]) <= missing_heat_max_fraction:
+        return row["missing"]
+    return None
+
+
 def load_framed_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, render: Mapping[str, Any],
-                      max_images: int | None = None, workers: int = 1, heat: bool = False) -> SplitData:
+                      max_images: int | None = None, workers: int = 1, heat: bool = False,
+                      missing_heat_max_fraction: float | None = None) -> SplitData:
     """``load_split`` with the maps framed as a checkpoint's ``render`` options say (its metadata, or ``training.train``'s config).
 
     One reading of those options for training, refit and recalibration, so a new option reaches all
@@ -115,7 +129,7 @@ def load_framed_split(dataset: Path, rows: list[dict[str, str]], split: str, siz
     """
     options = frame_options(render)
     return load_split(dataset, rows, split, size, max_images, options["interpolation"], options["margin_fraction"],
-                      workers, heat, options["speck_fraction"])
+                      workers, heat, options["speck_fraction"], missing_heat_max_fraction)
 
 
 def augment(images: np.ndarray, rng: np.random.Generator, zoom_probability: float = 0.0,

@@ -6,7 +6,9 @@ error (or, in a section's ``<kind>_clean_runs``, the simulator's own LiDAR and a
 the known map every ``interval_s`` of simulated time (``image_format``: our ``render`` framing or the
 ``published`` format of the public data sets), and labels every snapshot against the episode's final map
 (``training.labels``). Procedural buildings are furnished with clutter drawn per building. Images go to
-``<dataset>/<split>/<EXPLORED|NOT_EXPLORED>/`` and one row per image to ``<dataset>/manifest.csv``.
+``<dataset>/<split>/<EXPLORED|NOT_EXPLORED>/`` and one row per image to ``<dataset>/manifest.csv``. With
+``missing_maps`` each not-explored snapshot also gets what it misses against the final map, drawn in its
+image's frame (``training.missing_maps``), under ``<dataset>/missing/`` (the manifest's ``missing`` column).
 Episodes run in parallel (joblib, ``n_jobs``) behind a tqdm bar; each finished episode leaves
 ``<dataset>/episodes/<id>.json``, so a rerun skips it and an interrupted generation resumes.
 """
@@ -28,13 +30,15 @@ from tqdm import tqdm
 
 from explorekit.engine.grid import CellState
 from explorekit.engine.maps import load_map_server, reachable_area
+from explorekit.engine.transform import ImageTransform
 from explorekit.hookspecs import hookimpl
-from explorekit.nn.model import CLASS_NAMES
-from explorekit.nn.render import published_format, render_grid
+from explorekit.nn.model import CLASS_NAMES, NOT_EXPLORED
+from explorekit.nn.render import published_format, published_frame, render_grid
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.buildings import SPLITS, Building, buildings_of, check_splits, outside_fraction, random_start
 from training.conf_io import load_config, parse_args
 from training.labels import LabelRule, label_snapshot, rule_from_mapping
+from training.missing_maps import MISSING_FOLDER, draw_missing
 
 FOLDERS = {CLASS_NAMES[0]: "NOT_EXPLORED", CLASS_NAMES[1]: "EXPLORED"}
 MANIFEST_FIELDS = ("building", "run", "split", "strategy", "seed", "time_s", "coverage", "label",
@@ -77,19 +81,19 @@ class SnapshotRecorder:
         self.reachable = reachable
         self.total = max(1, int(reachable.sum()))
         self.next_time = 0.0
-        self.snapshots: list[tuple[float, float, np.ndarray, bytes]] = []
+        self.snapshots: list[tuple[float, float, np.ndarray, bytes, ImageTransform]] = []
         self.last: Any = None
 
     def take(self, time_s: float, known: Any) -> None:
-        """Render ``known`` now and keep its free mask (packed) with the time and coverage."""
+        """Render ``known`` now and keep its free mask (packed) with the time, the coverage and the image's frame."""
         free = known.data == CellState.FREE
         coverage = float(np.count_nonzero(free & self.reachable)) / self.total
         if self.image_format == "published":
-            image = published_format(known, self.size)
+            image, transform = published_format(known, self.size), published_frame(known.shape, self.size)
         else:
-            image = render_grid(known, self.size, self.margin_m, self.interpolation).image  # type: ignore[arg-type]
+            image, transform = render_grid(known, self.size, self.margin_m, self.interpolation)  # type: ignore[arg-type]
         packed = zlib.compress(np.packbits(free).tobytes(), 1)
-        self.snapshots.append((time_s, coverage, image, packed))
+        self.snapshots.append((time_s, coverage, image, packed, transform))
 
     @hookimpl
     def explorekit_scan(self, event: Any) -> None:
@@ -195,7 +199,7 @@ def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[s
         recorder.take(recorder.last.time_s, recorder.last.known)
     final = recorder.last.known.data
     rule = rule_from_mapping(dict(cfg["labels"]))
-    rows = _write_snapshots(episode, recorder, final, rule, dataset)
+    rows = _write_snapshots(episode, recorder, final, rule, dataset, bool(cfg["missing_maps"]))
     marker.write_text(json.dumps({"episode": asdict(episode), "status": result.status, "sim_time_s": result.sim_time_s,
                                   "clutter_per_100m2": options.get(CLUTTER_KEY, 0.0), "label_rule": rule.version,
                                   "rows": rows}))
@@ -203,10 +207,11 @@ def run_one(episode: Episode, cfg: dict[str, Any], dataset: Path) -> list[dict[s
 
 
 def _write_snapshots(episode: Episode, recorder: SnapshotRecorder, final: np.ndarray, rule: LabelRule,
-                     dataset: Path) -> list[dict[str, Any]]:
+                     dataset: Path, missing_maps: bool) -> list[dict[str, Any]]:
     rows = []
     shape = final.shape
-    for time_s, coverage, image, packed in recorder.snapshots:
+    final_free = (final == CellState.FREE) & recorder.reachable
+    for time_s, coverage, image, packed, transform in recorder.snapshots:
         free = np.unpackbits(np.frombuffer(zlib.decompress(packed), np.uint8), count=final.size).reshape(shape).astype(bool)
         snapshot = np.where(free, CellState.FREE, CellState.UNKNOWN).astype(np.int8)
         decision = label_snapshot(snapshot, final, rule, recorder.reachable)
@@ -219,6 +224,11 @@ def _write_snapshots(episode: Episode, recorder: SnapshotRecorder, final: np.nda
             "label": decision.name, "missing_fraction": round(decision.missing_fraction, 5),
             "largest_cluster": decision.largest_cluster, "branch": decision.branch, "path": relative.as_posix(),
         })
+        if missing_maps and decision.name == CLASS_NAMES[NOT_EXPLORED]:
+            missing = Path(MISSING_FOLDER) / relative
+            (dataset / missing).parent.mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(dataset / missing), draw_missing(final_free & ~free, transform))
+            rows[-1]["missing"] = missing.as_posix()
     return rows
 
 
@@ -251,18 +261,20 @@ def keep_complete(rows: list[dict[str, Any]], min_final_coverage: float, leaking
         if final[(row["building"], row["run"], row["strategy"])] >= min_final_coverage and row["building"] not in leaking:
             kept.append(row)
             continue
-        source, target = dataset / row["path"], dataset / "excluded" / row["path"]
-        if source.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            source.replace(target)
+        for image in (row["path"], row.get("missing")):
+            source, target = dataset / str(image), dataset / "excluded" / str(image)
+            if image and source.exists():
+                target.parent.mkdir(parents=True, exist_ok=True)
+                source.replace(target)
     return kept
 
 
 def write_manifest(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Write the manifest CSV (one row per snapshot, ``MANIFEST_FIELDS``) atomically."""
+    """Write the manifest CSV (one row per snapshot, ``MANIFEST_FIELDS``, and ``missing`` when a row has one) atomically."""
     tmp = path.with_name(path.name + ".tmp")
+    fields = (*MANIFEST_FIELDS, "missing") if any("missing" in row for row in rows) else MANIFEST_FIELDS
     with tmp.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=MANIFEST_FIELDS)
+        writer = csv.DictWriter(handle, fieldnames=fields, restval="")
         writer.writeheader()
         writer.writerows(rows)
     tmp.replace(path)

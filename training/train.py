@@ -41,7 +41,7 @@ from explorekit.nn.specks import check_speck_fraction
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
-from training.data import DatasetError, SplitData, augment, generation_config, load_framed_split, read_manifest
+from training.data import DatasetError, SplitData, augment, generation_config, load_framed_split, read_manifest, reference_heat
 from training.distill import class_activation, distillation_loss, shape_loss
 from training.labels import rule_from_mapping
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
@@ -75,6 +75,11 @@ def validate(cfg: dict[str, Any]) -> None:
     check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("saliency_shape_weight", cfg["saliency_shape_weight"], low=0.0, high=100.0)
+    if cfg["missing_heat_max_fraction"] is not None:
+        check_range("missing_heat_max_fraction", cfg["missing_heat_max_fraction"], low=0.0, high=1.0)
+        if float(cfg["saliency_weight"]) == 0 and float(cfg["saliency_shape_weight"]) == 0:
+            raise ConfigError(f"missing_heat_max_fraction={cfg['missing_heat_max_fraction']} gives reference heat that only "
+                              "saliency_weight or saliency_shape_weight > 0 trains towards; set one, or leave it null")
     check_range("zoom_probability", cfg["zoom_probability"], low=0.0, high=1.0)
     check_range("zoom_thin_walls", cfg["zoom_thin_walls"], low=0.0, high=1.0)
     check_range("artefact_probability", cfg["artefact_probability"], low=0.0, high=1.0)
@@ -273,12 +278,17 @@ def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]]
     rows = read_manifest(dataset)
     rule = rule_from_mapping(dict(generation_config(dataset).get("labels", {})))
     distilled = [key for key in ("saliency_weight", "saliency_shape_weight") if float(cfg[key]) > 0]
-    if distilled and not any(r.get("saliency") for r in rows if r["split"] == "train"):
+    missing_bound = cfg["missing_heat_max_fraction"]
+    if missing_bound is not None and not any(r.get("missing") for r in rows if r["split"] == "train"):
+        raise DatasetError(f"missing_heat_max_fraction={missing_bound} needs missing maps, but no train row of {dataset / 'manifest.csv'} "
+                           "names one (column 'missing', as training.generate writes with missing_maps=true)")
+    if distilled and not any(reference_heat(r, missing_bound) for r in rows if r["split"] == "train"):
         raise DatasetError(f"{' and '.join(f'{key}={cfg[key]}' for key in distilled)} {'need' if len(distilled) > 1 else 'needs'} "
                            f"reference heat maps, but no train row of "
                            f"{dataset / 'manifest.csv'} names one (column 'saliency', as training.published writes); set them to 0")
     splits = {name: load_framed_split(dataset, rows, name, int(cfg["input_size"]), _render(cfg), cfg.get(f"max_{name}_images"),
-                                      int(cfg["load_workers"]), heat=bool(distilled) and name == "train")
+                                      int(cfg["load_workers"]), heat=bool(distilled) and name == "train",
+                                      missing_heat_max_fraction=missing_bound)
               for name in ("train", "val", "test")}
     for name in ("train", "val"):
         _check_split(splits[name], dataset)

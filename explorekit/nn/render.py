@@ -364,6 +364,11 @@ def published_format(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_frac
     break up, as in the published images of large maps; ``frame_map_image`` frames such an image as the
     model input. A grid smaller than the image is drawn with the cell under each pixel centre.
     """
+    return _draw(grid_to_grey(known.data), published_frame(known.shape, size, margin_fraction), "area")
+
+
+def published_frame(shape: tuple[int, int], size: int = DEFAULT_SIZE, margin_fraction: float = 0.25) -> ImageTransform:
+    """The grid → image transform of ``published_format`` for a grid of ``shape`` (rows, cols)."""
     _check_size(size)
-    whole = (0, known.shape[0], 0, known.shape[1])
-    return _draw(grid_to_grey(known.data), square_frame(whole, _fraction_margin(whole, margin_fraction), size), "area")
+    whole = (0, shape[0], 0, shape[1])
+    return square_frame(whole, _fraction_margin(whole, margin_fraction), size)

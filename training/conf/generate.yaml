@@ -9,6 +9,7 @@ image_size: 500           # rendered snapshot side (px), the published conventio
 margin_m: 10.0            # render crop margin around the known cells
 interpolation: area       # area keeps thin walls when the crop is larger than the image
 image_format: render      # render: the known cells framed (margin_m, interpolation); published: the whole map in the published format
+missing_maps: false       # also write what each not-explored snapshot misses, in its image's frame (missing/, training/missing_maps.py)
 robot_radius_m: 0.2
 max_time_s: 6000.0        # safety limit of simulated time per episode (a truncated run is labelled against its own end)
 min_final_coverage: 0.85  # episodes that end with less of their reachable area known are left out
