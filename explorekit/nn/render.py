@@ -37,6 +37,8 @@ from explorekit.nn.specks import fill_specks, speck_limit
 DEFAULT_SIZE = 500
 DEFAULT_MARGIN_M = 10.0
 DEFAULT_MARGIN_FRACTION = 0.1
+# the unknown margin of the published images, a share of the whole grid's longer side on every side
+PUBLISHED_MARGIN_FRACTION = 0.25
 
 # Grey levels of an external image → states (``snap_levels``). Anti-aliasing mixes walls into the
 # pixels around them; anything darker than every free/unknown mixture (< 205) holds a wall: a wall
@@ -355,7 +357,7 @@ def _check_size(size: int) -> None:
         raise ValueError(f"render size={size!r} must be an integer in [8, 4096]")
 
 
-def published_format(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_fraction: float = 0.25) -> np.ndarray:
+def published_format(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_fraction: float = PUBLISHED_MARGIN_FRACTION) -> np.ndarray:
     """``known`` as the published data sets store a map: the whole grid (its unknown cells too, not a crop to
     the known ones) in a centred square grown on every side by ``margin_fraction`` of its longer side, all
     unknown beyond the grid, resized to ``size`` × ``size`` by area averaging (``cv2.INTER_AREA``).
@@ -367,7 +369,8 @@ def published_format(known: OccupancyGrid, size: int = DEFAULT_SIZE, margin_frac
     return _draw(grid_to_grey(known.data), published_frame(known.shape, size, margin_fraction), "area")
 
 
-def published_frame(shape: tuple[int, int], size: int = DEFAULT_SIZE, margin_fraction: float = 0.25) -> ImageTransform:
+def published_frame(shape: tuple[int, int], size: int = DEFAULT_SIZE,
+                    margin_fraction: float = PUBLISHED_MARGIN_FRACTION) -> ImageTransform:
     """The grid → image transform of ``published_format`` for a grid of ``shape`` (rows, cols)."""
     _check_size(size)
     whole = (0, shape[0], 0, shape[1])
