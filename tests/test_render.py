@@ -56,6 +56,16 @@ def test_shrinking_render_round_trips_every_pixel() -> None:
             assert image[pr, pc] == expected
 
 
+@pytest.mark.parametrize("size", [200, 1200])
+def test_cells_to_pixels_is_cell_to_pixel_for_every_cell_of_a_row_and_column(size: int) -> None:
+    grid = kth_grid()
+    _, transform = render_grid(grid, size=size)
+    rows, cols = np.arange(-3, grid.shape[0] + 3), np.arange(-3, grid.shape[1] + 3)
+    prow, pcol = transform.cells_to_pixels(rows, cols)
+    assert [int(p) for p in prow] == [transform.cell_to_pixel(r, 0)[0] for r in rows]
+    assert [int(p) for p in pcol] == [transform.cell_to_pixel(0, c)[1] for c in cols]
+
+
 def test_render_uses_the_published_palette_and_crops_to_known_cells_plus_margin() -> None:
     data = np.full((400, 300), CellState.UNKNOWN, dtype=np.int8)
     data[100:150, 50:70] = CellState.FREE

@@ -94,8 +94,7 @@ def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int,
         grey = read_map_image(dataset / chosen[i]["path"])
         framed = frame_map_image(grey, size, margin_fraction, interpolation, speck_fraction)  # type: ignore[arg-type]
         images[i] = framed.image
-        reference = reference_heat(chosen[i], missing_heat_max_fraction) if heats is not None else None
-        if heats is not None and reference:
+        if heats is not None and (reference := reference_heat(chosen[i], missing_heat_max_fraction)):
             source = cv2.resize(read_map_image(dataset / reference), grey.shape[::-1], interpolation=cv2.INTER_LINEAR)
             heats[i] = sample_in_frame(source, framed.transform, 0)
 

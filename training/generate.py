@@ -261,9 +261,9 @@ def keep_complete(rows: list[dict[str, Any]], min_final_coverage: float, leaking
         if final[(row["building"], row["run"], row["strategy"])] >= min_final_coverage and row["building"] not in leaking:
             kept.append(row)
             continue
-        for image in (row["path"], row.get("missing")):
-            source, target = dataset / str(image), dataset / "excluded" / str(image)
-            if image and source.exists():
+        for image in filter(None, (row["path"], row.get("missing"))):
+            source, target = dataset / image, dataset / "excluded" / image
+            if source.exists():
                 target.parent.mkdir(parents=True, exist_ok=True)
                 source.replace(target)
     return kept

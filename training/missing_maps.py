@@ -24,9 +24,7 @@ def draw_missing(missing: np.ndarray, transform: ImageTransform) -> np.ndarray:
     if transform.scale >= 1.0:
         return sample_in_frame(np.asarray(missing, dtype=np.uint8) * 255, transform, 0)
     out = np.zeros(transform.size, dtype=np.uint8)
-    rows, cols = np.nonzero(missing)
-    prow = np.floor((rows + 0.5 - transform.row_offset) * transform.scale).astype(np.int64)
-    pcol = np.floor((cols + 0.5 - transform.col_offset) * transform.scale).astype(np.int64)
+    prow, pcol = transform.cells_to_pixels(*np.nonzero(missing))
     inside = (prow >= 0) & (prow < transform.size[0]) & (pcol >= 0) & (pcol < transform.size[1])
     out[prow[inside], pcol[inside]] = 255
     return out

@@ -225,8 +225,7 @@ def heat_in_source(heat: np.ndarray, transform: ImageTransform, shape: tuple[int
     Every source pixel takes the value of the model pixel that shows it (the one holding its centre,
     ``ImageTransform.cell_to_pixel``); pixels outside the framed square were not seen: 0.
     """
-    rows = np.floor((np.arange(shape[0]) + 0.5 - transform.row_offset) * transform.scale).astype(np.int64)
-    cols = np.floor((np.arange(shape[1]) + 0.5 - transform.col_offset) * transform.scale).astype(np.int64)
+    rows, cols = transform.cells_to_pixels(np.arange(shape[0]), np.arange(shape[1]))
     row_in = (rows >= 0) & (rows < heat.shape[0])
     col_in = (cols >= 0) & (cols < heat.shape[1])
     out = np.zeros(shape, dtype=np.float32)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class ImageTransform:
@@ -33,6 +35,12 @@ class ImageTransform:
         pr = math.floor((row + 0.5 - self.row_offset) * self.scale)
         pc = math.floor((col + 0.5 - self.col_offset) * self.scale)
         return pr, pc
+
+    def cells_to_pixels(self, rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``cell_to_pixel`` of arrays of cell rows and columns (int64; may lie outside the image)."""
+        prow = np.floor((np.asarray(rows) + 0.5 - self.row_offset) * self.scale).astype(np.int64)
+        pcol = np.floor((np.asarray(cols) + 0.5 - self.col_offset) * self.scale).astype(np.int64)
+        return prow, pcol
 
     def pixel_to_cell(self, prow: float, pcol: float) -> tuple[int, int]:
         """The grid cell under the centre of pixel (prow, pcol)."""

@@ -59,8 +59,7 @@ def saliency_on_grid(view: View, shape: tuple[int, int]) -> np.ndarray | None:
     if sal is None or not sal.area_values.size or float(sal.area_values.max()) <= 0.0:
         return None
     t = sal.transform
-    rows = np.floor((np.arange(shape[0]) + 0.5 - t.row_offset) * t.scale).astype(np.int64)
-    cols = np.floor((np.arange(shape[1]) + 0.5 - t.col_offset) * t.scale).astype(np.int64)
+    rows, cols = t.cells_to_pixels(np.arange(shape[0]), np.arange(shape[1]))
     inside = ((rows >= 0) & (rows < t.size[0]))[:, None] & ((cols >= 0) & (cols < t.size[1]))[None, :]
     labels = sal.labels[np.clip(rows, 0, t.size[0] - 1)[:, None], np.clip(cols, 0, t.size[1] - 1)[None, :]]
     return np.where(inside, sal.area_values[labels], 0.0)
