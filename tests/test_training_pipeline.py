@@ -16,7 +16,7 @@ import torch
 from cnn_fixtures import REAL_RUNS
 from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
-from training.acceptance import real_runs
+from training.acceptance import reading_at_bound, real_runs
 from training.combine import combine
 from training.conf_io import load_config
 from training.data import DatasetError, load_framed_split
@@ -151,6 +151,26 @@ def test_false_explored_breakdown_accounts_for_every_not_explored_snapshot(train
     stray.write_text(report.probabilities_csv.read_text() + "NOT_EXPLORED/not_generated.png,not-explored,0.9,explored\n")
     with pytest.raises(ValueError, match="not_generated.png"):
         false_explored_breakdown(stray, dataset / "val")
+
+
+def test_the_reading_at_a_false_explored_bound_takes_the_lowest_threshold_that_meets_it(trained, dataset, tmp_path):
+    _, checkpoint = trained
+    report = evaluate_termination(dataset / "val", checkpoint, tmp_path)
+    with report.probabilities_csv.open() as handle:
+        rows = list(csv.DictReader(handle))
+    p = np.array([float(r["p_explored"]) for r in rows])
+    explored = np.array([r["true"] == "explored" for r in rows])
+    assert explored.any() and (~explored).any()
+    for bound in (0.0, 0.03, 0.5):
+        reading = reading_at_bound(report.probabilities_csv, bound)
+        called = p >= reading["p_explored_threshold"]
+        assert reading["max_false_explored"] == bound and reading["n"] == len(rows)
+        assert reading["false_explored_rate"] == pytest.approx(np.mean(called[~explored])) and reading["false_explored_rate"] <= bound
+        assert reading["recall"] == pytest.approx(np.mean(called[explored]))
+        negatives = p[~explored]
+        if (negatives < reading["p_explored_threshold"]).any():  # any lower threshold calls too many of them explored
+            next_lower = negatives[negatives < reading["p_explored_threshold"]].max()
+            assert np.mean(negatives >= next_lower) > bound
 
 
 def test_resume_continues_to_the_same_step_count(trained, dataset, tmp_path, capsys):

@@ -11,7 +11,9 @@
   explored and how many of the first half do.
 - ``--heldout``: a labelled folder (``EXPLORED/``, ``NOT_EXPLORED/``), e.g. the held-out KTH split of a
   generated data set (``training.evaluate``); when the folder's parent holds the data set's manifest, also
-  where its false-explored snapshots sit (``training.heldout_errors``).
+  where its false-explored snapshots sit (``training.heldout_errors``). ``at_target_false_explored`` is the
+  reading at the threshold that would meet the held-out false-explored target on these very snapshots: a
+  ranking figure, not an operating point.
 
 Writes ``acceptance.json`` to ``--out`` (default: a new ``outputs/acceptance/<time>``) and prints it.
 """
@@ -30,17 +32,35 @@ from scipy.stats import spearmanr
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.model import EXPLORED as EXPLORED_INDEX
 from training.heldout_errors import false_explored_breakdown
+from training.operating_point import lowest_threshold
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
 
 EXPLORED = CLASS_NAMES[EXPLORED_INDEX]
+HELDOUT_MAX_FALSE_EXPLORED = 0.03  # the held-out KTH buildings' false-explored target
 
 
 def classification(truth: np.ndarray, predicted: np.ndarray) -> dict[str, float]:
-    """Accuracy, balanced accuracy and the share of not-explored maps called explored (booleans: explored)."""
+    """Accuracy, balanced accuracy, recall and the share of not-explored maps called explored (booleans: explored)."""
     recall = float(np.mean(predicted[truth])) if truth.any() else float("nan")
     specificity = float(np.mean(~predicted[~truth])) if (~truth).any() else float("nan")
     return {"n": int(truth.size), "accuracy": float(np.mean(truth == predicted)),
-            "balanced_accuracy": (recall + specificity) / 2, "false_explored_rate": 1.0 - specificity}
+            "balanced_accuracy": (recall + specificity) / 2, "recall": recall, "false_explored_rate": 1.0 - specificity}
+
+
+def reading_at_bound(probabilities_csv: Path, max_false_explored: float = HELDOUT_MAX_FALSE_EXPLORED) -> dict[str, float]:
+    """The reading of ``training.evaluate``'s ``probabilities.csv`` at the lowest P(explored) threshold that
+    leaves at most ``max_false_explored`` of its not-explored maps read explored (``lowest_threshold``).
+
+    The threshold is read off the very maps it is measured on, so this says whether the scores can meet a
+    false-explored target at all and at what recall; a checkpoint decides at its own operating point, set on
+    val maps.
+    """
+    with probabilities_csv.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    truth = np.array([row["true"] == EXPLORED for row in rows])
+    p = np.array([float(row["p_explored"]) for row in rows])
+    threshold = lowest_threshold(truth.astype(int), p, max_false_explored)
+    return {"max_false_explored": max_false_explored, "p_explored_threshold": threshold, **classification(truth, p >= threshold)}
 
 
 def published_split(classifier: Any, manifest: Path, split: str = "val") -> dict[str, Any]:
@@ -89,6 +109,7 @@ def measure(checkpoint: Path | None, published: Path | None, real: Path | None, 
         evaluation = evaluate_termination(heldout, classifier.path, out / "heldout")
         metrics = evaluation.metrics
         report["heldout"] = {key: metrics.get(key) for key in ("n", "accuracy", "false_explored_rate", "precision", "recall", "roc_auc")}
+        report["heldout"]["at_target_false_explored"] = reading_at_bound(evaluation.probabilities_csv)
         if (heldout.parent / "manifest.csv").is_file():
             report["heldout"]["false_explored"] = false_explored_breakdown(evaluation.probabilities_csv, heldout)
     (out / "acceptance.json").write_text(json.dumps(report, indent=2) + "\n")
