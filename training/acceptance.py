@@ -31,6 +31,7 @@ from scipy.stats import spearmanr
 
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.model import EXPLORED as EXPLORED_INDEX
+from explorekit.nn.model import NOT_EXPLORED as NOT_EXPLORED_INDEX
 from training.heldout_errors import false_explored_breakdown
 from training.operating_point import lowest_threshold
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
@@ -59,7 +60,7 @@ def reading_at_bound(probabilities_csv: Path, max_false_explored: float = HELDOU
         rows = list(csv.DictReader(handle))
     truth = np.array([row["true"] == EXPLORED for row in rows])
     p = np.array([float(row["p_explored"]) for row in rows])
-    threshold = lowest_threshold(truth.astype(int), p, max_false_explored)
+    threshold = lowest_threshold(np.where(truth, EXPLORED_INDEX, NOT_EXPLORED_INDEX), p, max_false_explored)
     return {"max_false_explored": max_false_explored, "p_explored_threshold": threshold, **classification(truth, p >= threshold)}
 
 
