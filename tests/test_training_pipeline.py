@@ -29,8 +29,9 @@ from training.readings import main as readings_main
 from training.recalibrate import main as recalibrate_main
 from training.refit import main as refit_main
 from training.soup import main as soup_main
-from training.soup import trained_head
 from training.train import preprocess_batch, train
+from training.weights import main as weights_main
+from training.weights import trained_head
 
 
 @pytest.fixture(scope="module")
@@ -276,6 +277,32 @@ def test_a_stage_continues_from_an_earlier_one_with_its_head_or_a_fresh_one(trai
     torch.save({k: v for k, v in earlier.items() if not k.startswith("classifier.")}, headless)
     with pytest.raises(ConfigError, match="pretrained_head=true but pretrained=.* has no 2-class head"):
         _train(dataset, tmp_path / "headless", f"pretrained={headless}", "pretrained_head=true")
+
+
+def test_a_checkpoints_weights_come_out_as_trained_for_the_next_stage(trained, dataset, tmp_path, capsys):
+    _, checkpoint = trained
+    strict = tmp_path / "strict.pt"
+    assert refit_main([str(checkpoint), str(dataset), "--max-val-false-explored", "0", "--out", str(strict)]) == 0
+    margin = load_checkpoint(strict).metadata.metrics["operating_point"]["logit_margin"]
+    assert margin != 0.0
+    out = tmp_path / "weights.pt"
+    assert weights_main([str(strict), "--out", str(out)]) == 0
+    assert "taken out of the head" in capsys.readouterr().out
+    state = torch.load(out, weights_only=True)
+    assert {tensor.dtype for tensor in state.values()} == {torch.float32}
+    # the refit's point and training's own are both taken out: the head training left, not the refit's
+    stored = load_checkpoint(strict).module.state_dict()
+    as_trained = trained_head(load_checkpoint(checkpoint))
+    torch.testing.assert_close(state["classifier.1.bias"], as_trained["classifier.1.bias"], atol=2e-3, rtol=0)
+    assert not torch.allclose(state["classifier.1.bias"], stored["classifier.1.bias"].float(), atol=2e-3, rtol=0)
+    # the next stage starts from exactly those weights
+    following = load_checkpoint(_train(dataset, tmp_path / "next", f"pretrained={out}", "pretrained_head=true", "lr=1e-12"))
+    for name in ("classifier.1.weight", "features.0.0.weight"):
+        torch.testing.assert_close(trained_head(following)[name], state[name], atol=2e-3, rtol=0)
+    assert weights_main([str(strict), "--out", str(strict)]) == 2
+    assert "is the checkpoint itself" in capsys.readouterr().err
+    assert weights_main([str(tmp_path / "absent.pt"), "--out", str(tmp_path / "w.pt")]) == 2
+    assert "absent.pt" in capsys.readouterr().err
 
 
 def test_frozen_batch_norm_keeps_the_loaded_statistics_while_the_weights_learn(trained, dataset, tmp_path):

@@ -35,8 +35,8 @@ from explorekit.nn.model import (
 from training.data import DatasetError, load_framed_split, read_manifest
 from training.operating_point import row_sources
 from training.refit import stored_half
-from training.soup import trained_head
 from training.train import preprocess_batch
+from training.weights import trained_head
 
 BATCH_SIZE = 16
 CPU = torch.device("cpu")

@@ -17,11 +17,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint, read_at, save_checkpoint
 from explorekit.nn.render import render_options
-from training.operating_point import fold_margin
+from training.weights import trained_head
 
 # Metadata that must agree once both are read at the requested size and stride: a soup of models that
 # encode, frame or label their input differently has no meaning.
@@ -34,13 +32,6 @@ def _input(classifier: Classifier, key: str) -> Any:
     so a checkpoint that names a default (``speck_fraction`` 0) reads its input as one that leaves it out."""
     value = getattr(classifier.metadata, key)
     return render_options(value) if key == "render" else value
-
-
-def trained_head(classifier: Classifier) -> dict[str, torch.Tensor]:
-    """Take the folded operating point out of ``classifier``'s head (in place) and return its float32 state dict."""
-    margin = float(classifier.metadata.metrics.get("operating_point", {}).get("logit_margin", 0.0))
-    fold_margin(classifier.module, -margin)
-    return {name: tensor.detach().float().clone() for name, tensor in classifier.module.state_dict().items()}
 
 
 def soup(first: Path, second: Path, weight: float, out: Path, input_size: int | None = None,
