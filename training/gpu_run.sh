@@ -6,6 +6,23 @@
 # the held-out KTH snapshots generated on their own, training, `training.refit` on the published val maps
 # and `training.acceptance` (REAL=DIR adds the real runs) in $OUT/acceptance. Give that evaluation its time in
 # EVAL_S: on 2 CPU cores, refit and acceptance of a 64 px model took about 3 minutes.
+# In that mode GENERATE may name several generate configs, each set generated and combined beside the published
+# maps, and MISSING_MAPS=1 writes each set's missing maps (what the saliency terms of stages 25-27 train on); a
+# set's source is its config's name less "generate_", with "m" appended under MISSING_MAPS (sim9m, simcleanm),
+# as in the model card's source_weights. FROM=CHECKPOINT starts training from that checkpoint's weights with its
+# head (`training.weights`: its operating point taken out), e.g. the shipped explorekit/data/termination_b1.pt.
+# Stage 24s's data over the whole set at the paper's 500 px, the step the model card leaves to a GPU:
+#
+#   PUBLISHED=training_runs/published_kth_mit REAL=training_runs/real_sequences MISSING_MAPS=1 \
+#   GENERATE="generate_sim9c generate_simclean" FROM=explorekit/data/termination_b1.pt INPUT_SIZE=500 BATCH=32 LR=2.0e-5 EVAL_S=180 \
+#   bash training/gpu_run.sh run output_stride=32 encoding=frontier downscale=levels margin_fraction=0.1 balance=episode \
+#     late_weight=3.0 'source_weights={published:0.72,sim9m:0.14,simcleanm:0.14}' saliency_weight=0.5 \
+#     saliency_shape_weight=3.0 'select_sources=[published]' zoom_probability=0.3 'zoom_range=[0.6,1.0]' \
+#     artefact_probability=0.5 max_val_false_explored=0.03 missing_heat_max_fraction=0.05 patience=3
+#
+# with copies of ../shared/maps/published_kth_mit and ../shared/maps/real_sequences under training_runs/ carried
+# beside .gpu_site (26 MB and 1 MB). EVAL_S=180 keeps three minutes for refit and acceptance, which read about
+# 4 000 images at 500 px on the machine's CPU cores (one 500 px forward pass took 120 ms on 2 cores).
 #
 #   bash training/gpu_run.sh prepare   # here: .gpu_site/ with the pure-Python packages the GPU image lacks
 #   bash training/gpu_run.sh run [key=value ...]   # there, with .gpu_site carried; results in $OUT (or training_runs/gpu)
@@ -33,17 +50,20 @@ prepare() {
     du -sh "$site"
 }
 
-# The data set of stages 9c-17 at $1: the published maps and the GENERATE set combined (their sources named
-# published and the GENERATE config's name less "generate_", e.g. sim9c), and the held-out KTH snapshots
-# (the test split alone, no SLAM error) beside them.
+# The data set of stages 9c-27 at $1: the published maps and each GENERATE set combined (their sources named
+# published and as above), and the held-out KTH snapshots (the test split alone, no SLAM error) beside them.
 generate_mixed() {
-    local parts="$1-parts" generator=${GENERATE:-generate_sim9c}
-    local sim=${generator#generate_}
+    local parts="$1-parts" generator sim sets=()
     "$python" -m training.published "$PUBLISHED" "$parts/published" | tail -n 2
-    "$python" -m training.generate --config-name="$generator" dataset_dir="$parts/$sim" n_jobs="$cores" progress=false 2>&1 | tail -n 5
+    for generator in ${GENERATE:-generate_sim9c}; do
+        sim=${generator#generate_}${MISSING_MAPS:+m}
+        "$python" -m training.generate --config-name="$generator" dataset_dir="$parts/$sim" n_jobs="$cores" progress=false \
+            ${MISSING_MAPS:+missing_maps=true} 2>&1 | tail -n 5
+        sets+=("$parts/$sim")
+    done
     "$python" -m training.generate --config-name="${HELDOUT:-generate}" dataset_dir="$parts/heldout" n_jobs="$cores" progress=false \
         '~splits.train' '~splits.val' 'realism.slam_sigma_xy_m=[0.0,0.0]' 'realism.slam_sigma_theta_deg=[0.0,0.0]' 2>&1 | tail -n 3
-    "$python" -m training.combine "$1" "$parts/published" "$parts/$sim"
+    "$python" -m training.combine "$1" "$parts/published" "${sets[@]}"
 }
 
 run() {
@@ -58,7 +78,13 @@ run() {
     if [ -n "${PUBLISHED:-}" ]; then
         generate_mixed "$data"
     else
+        [ "$(wc -w <<< "${GENERATE:-generate}")" -eq 1 ] || { echo "GENERATE names several configs; that needs PUBLISHED=DIR" >&2; exit 2; }
         "$python" -m training.generate --config-name="${GENERATE:-generate}" dataset_dir="$data" n_jobs="$cores" progress=false 2>&1 | tail -n 5
+    fi
+    local from=()
+    if [ -n "${FROM:-}" ]; then
+        "$python" -m training.weights "$FROM" --out "$data-run/from_weights.pt"
+        from=("pretrained=$data-run/from_weights.pt" pretrained_head=true)
     fi
     left_s=$(( ${BUDGET_S:-540} - ($(date +%s) - start) - ${EVAL_S:-60} ))
     echo "generation took $(( $(date +%s) - start )) s; training budget ${left_s} s"
@@ -66,7 +92,7 @@ run() {
     "$python" -m training.train dataset_dir="$data" output_dir="$data-run" \
         checkpoint_out="$out/termination_b1.pt" device="${DEVICE:-cuda}" input_size="${INPUT_SIZE:-256}" batch_size="${BATCH:-64}" \
         lr="${LR:-3.0e-4}" epochs=200 patience=8 max_minutes="$("$python" -c "print($left_s / 60)")" threads="$cores" \
-        load_workers="$cores" save_every_steps=1000000 progress=false mlflow.enabled=false "$@" 2>&1 | tee "$out/train.log"
+        load_workers="$cores" save_every_steps=1000000 progress=false mlflow.enabled=false "${from[@]}" "$@" 2>&1 | tee "$out/train.log"
     cp "$data-run/metrics.json" "$out/"
     if [ -n "${PUBLISHED:-}" ]; then
         "$python" -m training.refit "$out/termination_b1.pt" "$data" --max-val-false-explored 0.03 --sources published --out "$out/refit.pt"
