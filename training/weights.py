@@ -20,10 +20,14 @@ from explorekit.nn.model import CheckpointError, Classifier, load_checkpoint
 from training.operating_point import fold_margin
 
 
+def folded_margin(classifier: Classifier) -> float:
+    """The logit margin of the operating point folded into ``classifier``'s head; 0 when it has none (a soup)."""
+    return float(classifier.metadata.metrics.get("operating_point", {}).get("logit_margin", 0.0))
+
+
 def trained_head(classifier: Classifier) -> dict[str, torch.Tensor]:
     """Take the folded operating point out of ``classifier``'s head (in place) and return its float32 state dict."""
-    margin = float(classifier.metadata.metrics.get("operating_point", {}).get("logit_margin", 0.0))
-    fold_margin(classifier.module, -margin)
+    fold_margin(classifier.module, -folded_margin(classifier))
     return {name: tensor.detach().float().clone() for name, tensor in classifier.module.state_dict().items()}
 
 
@@ -36,7 +40,7 @@ def export_weights(checkpoint: Path, out: Path) -> dict[str, Any]:
     if out.resolve() == checkpoint.resolve():
         raise ValueError(f"--out {out} is the checkpoint itself; write the weights beside it")
     classifier = load_checkpoint(checkpoint)
-    margin = float(classifier.metadata.metrics.get("operating_point", {}).get("logit_margin", 0.0))
+    margin = folded_margin(classifier)
     state = trained_head(classifier)
     out.parent.mkdir(parents=True, exist_ok=True)
     torch.save(state, out)
