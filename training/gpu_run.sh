@@ -41,7 +41,8 @@ cd "$(dirname "$0")/.."
 site=.gpu_site
 
 prepare() {
-    local packages=.venv/lib/python3.11/site-packages
+    local packages
+    packages=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
     rm -rf "$site" && mkdir -p "$site/explorekit-0.1.0.dist-info"
     for name in hydra omegaconf antlr4; do cp -r "$packages/$name" "$site/"; done
     for info in "$packages"/{hydra_core,omegaconf,antlr4_python3_runtime}-*.dist-info; do cp -r "$info" "$site/"; done
