@@ -24,15 +24,12 @@ def _published_slice(folder: Path, environments: int) -> Path:
     """The first and last map of every run of the collection's first ``environments`` environments, images linked."""
     with (PUBLISHED / "manifest.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
-    kept_environments = sorted({row["environment"] for row in rows})[:environments]
-    kept = []
-    for environment in kept_environments:
-        runs: dict[str, list[dict[str, str]]] = {}
-        for row in rows:
-            if row["environment"] == environment:
-                runs.setdefault(row["run"], []).append(row)
-        for run in runs.values():
-            kept += [run[0], run[-1]]
+    chosen = set(sorted({row["environment"] for row in rows})[:environments])
+    runs: dict[tuple[str, str], list[dict[str, str]]] = {}
+    for row in rows:
+        if row["environment"] in chosen:
+            runs.setdefault((row["environment"], row["run"]), []).append(row)
+    kept = [row for run in runs.values() for row in (run[0], run[-1])]
     folder.mkdir()
     for name in ("EXPLORED", "NOT_EXPLORED", "saliency"):
         (folder / name).symlink_to(PUBLISHED / name)

@@ -27,6 +27,7 @@ from training.data import DatasetError, SplitData, load_framed_split, read_manif
 from training.metrics import binary_metrics
 from training.operating_point import fold_margin, row_sources, strictest_threshold
 from training.train import logits, predict
+from training.weights import folded_margin
 
 BATCH_SIZE = 16
 CPU = torch.device("cpu")
@@ -66,7 +67,7 @@ def refit(checkpoint: Path, dataset: Path, max_val_false_explored: float, out: P
     margin, per_source = strictest_threshold(val.labels[chosen], (z[:, 1] - z[:, 0]).numpy()[chosen],
                                              sources_of_rows[chosen].tolist(), max_val_false_explored)
     fold_margin(classifier.module, margin)
-    folded = float(meta.metrics.get("operating_point", {}).get("logit_margin", 0.0))
+    folded = folded_margin(classifier)
     metrics = {k: v for k, v in meta.metrics.items() if k not in ("val", "test", "val_by_source")}
     metrics["operating_point"] = {
         "max_val_false_explored": max_val_false_explored, "logit_margin": folded + margin,
