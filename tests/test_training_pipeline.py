@@ -16,7 +16,7 @@ import torch
 from cnn_fixtures import REAL_RUNS
 from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
-from training.acceptance import reading_at_bound, real_runs
+from training.acceptance import measure, reading_at_bound, real_runs
 from training.combine import combine
 from training.conf_io import load_config
 from training.data import DatasetError, load_framed_split
@@ -24,7 +24,7 @@ from training.evaluate import EvaluationError, evaluate_termination
 from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
 from training.heldout_errors import false_explored_breakdown
-from training.labels import LABEL_RULE_VERSION
+from training.labels import LABEL_RULE_VERSION, LabelRule
 from training.readings import main as readings_main
 from training.recalibrate import main as recalibrate_main
 from training.refit import main as refit_main
@@ -172,6 +172,22 @@ def test_the_reading_at_a_false_explored_bound_takes_the_lowest_threshold_that_m
         if (negatives < reading["p_explored_threshold"]).any():  # any lower threshold calls too many of them explored
             next_lower = negatives[negatives < reading["p_explored_threshold"]].max()
             assert np.mean(negatives >= next_lower) > bound
+
+
+def test_acceptance_reads_held_out_snapshots_against_their_own_labels_and_names_both_rules(trained, dataset, tmp_path):
+    _, checkpoint = trained
+    linear = LabelRule(downscale="linear").version
+    classifier = load_checkpoint(checkpoint)
+    relabelled = save_checkpoint(tmp_path / "linear.pt", classifier.module,
+                                 replace(classifier.metadata, label_rule_version=linear))
+    report = measure(relabelled, None, None, dataset / "val", tmp_path / "acceptance")
+    assert report["checkpoint_label_rule"] == linear and report["heldout"]["label_rule"] == LABEL_RULE_VERSION
+    same = evaluate_termination(dataset / "val", checkpoint, tmp_path / "evaluate").metrics
+    assert report["heldout"]["n"] == same["n"] and report["heldout"]["accuracy"] == pytest.approx(same["accuracy"])
+    assert json.loads((tmp_path / "acceptance" / "acceptance.json").read_text())["heldout"]["label_rule"] == LABEL_RULE_VERSION
+    bare = tmp_path / "bare" / "val"
+    shutil.copytree(dataset / "val", bare)
+    assert measure(checkpoint, None, None, bare, tmp_path / "bare_acceptance")["heldout"]["label_rule"] is None
 
 
 def test_resume_continues_to_the_same_step_count(trained, dataset, tmp_path, capsys):

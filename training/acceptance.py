@@ -13,7 +13,10 @@
   generated data set (``training.evaluate``); when the folder's parent holds the data set's manifest, also
   where its false-explored snapshots sit (``training.heldout_errors``). ``at_target_false_explored`` is the
   reading at the threshold that would meet the held-out false-explored target on these very snapshots: a
-  ranking figure, not an operating point.
+  ranking figure, not an operating point. The snapshots are read against their own labels, whatever
+  rule the checkpoint trained on: ``label_rule`` names the set's rule (from the data set's
+  ``generate_config.json``; ``null`` for a bare labelled folder) and ``checkpoint_label_rule`` the
+  checkpoint's, so that a figure always says which labels it counts.
 
 Writes ``acceptance.json`` to ``--out`` (default: a new ``outputs/acceptance/<time>``) and prints it.
 """
@@ -32,7 +35,9 @@ from scipy.stats import spearmanr
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.model import EXPLORED as EXPLORED_INDEX
 from explorekit.nn.model import NOT_EXPLORED as NOT_EXPLORED_INDEX
+from training.data import generation_config
 from training.heldout_errors import false_explored_breakdown
+from training.labels import rule_from_mapping
 from training.operating_point import lowest_threshold
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
 
@@ -90,13 +95,20 @@ def real_runs(classifier: Any, folder: Path) -> dict[str, Any]:
     return out
 
 
+def heldout_label_rule(heldout: Path) -> str | None:
+    """The label rule version of a labelled split of a generated data set (its parent's ``generate_config.json``), or None."""
+    labels = generation_config(heldout.parent).get("labels")
+    return None if labels is None else rule_from_mapping(labels).version
+
+
 def measure(checkpoint: Path | None, published: Path | None, real: Path | None, heldout: Path | None, out: Path) -> dict[str, Any]:
     """Every acceptance figure whose data was given; writes ``out/acceptance.json``."""
     from explorekit.nn.model import load_checkpoint
     from training.evaluate import evaluate_termination
 
     classifier = load_checkpoint(checkpoint)
-    report: dict[str, Any] = {"checkpoint": str(classifier.path), "weights_sha256": classifier.weights_sha256}
+    report: dict[str, Any] = {"checkpoint": str(classifier.path), "weights_sha256": classifier.weights_sha256,
+                              "checkpoint_label_rule": classifier.metadata.label_rule_version}
     out.mkdir(parents=True, exist_ok=True)
     if published is not None:
         report["published_val"] = published_split(classifier, published)
@@ -107,9 +119,10 @@ def measure(checkpoint: Path | None, published: Path | None, real: Path | None, 
     if real is not None:
         report["real_runs"] = real_runs(classifier, real)
     if heldout is not None:
-        evaluation = evaluate_termination(heldout, classifier.path, out / "heldout")
+        evaluation = evaluate_termination(heldout, classifier.path, out / "heldout", label_rule_version=None)
         metrics = evaluation.metrics
         report["heldout"] = {key: metrics.get(key) for key in ("n", "accuracy", "false_explored_rate", "precision", "recall", "roc_auc")}
+        report["heldout"]["label_rule"] = heldout_label_rule(heldout)
         report["heldout"]["at_target_false_explored"] = reading_at_bound(evaluation.probabilities_csv)
         if (heldout.parent / "manifest.csv").is_file():
             report["heldout"]["false_explored"] = false_explored_breakdown(evaluation.probabilities_csv, heldout)
