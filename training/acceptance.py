@@ -35,9 +35,8 @@ from scipy.stats import spearmanr
 from explorekit.nn.model import CLASS_NAMES
 from explorekit.nn.model import EXPLORED as EXPLORED_INDEX
 from explorekit.nn.model import NOT_EXPLORED as NOT_EXPLORED_INDEX
-from training.data import generation_config
+from training.data import label_rule
 from training.heldout_errors import false_explored_breakdown
-from training.labels import rule_from_mapping
 from training.operating_point import lowest_threshold
 from training.predict import frame_files, new_output_dir, p_explored, saliency_agreement
 
@@ -95,12 +94,6 @@ def real_runs(classifier: Any, folder: Path) -> dict[str, Any]:
     return out
 
 
-def heldout_label_rule(heldout: Path) -> str | None:
-    """The label rule version of a labelled split of a generated data set (its parent's ``generate_config.json``), or None."""
-    labels = generation_config(heldout.parent).get("labels")
-    return None if labels is None else rule_from_mapping(labels).version
-
-
 def measure(checkpoint: Path | None, published: Path | None, real: Path | None, heldout: Path | None, out: Path) -> dict[str, Any]:
     """Every acceptance figure whose data was given; writes ``out/acceptance.json``."""
     from explorekit.nn.model import load_checkpoint
@@ -122,7 +115,8 @@ def measure(checkpoint: Path | None, published: Path | None, real: Path | None, 
         evaluation = evaluate_termination(heldout, classifier.path, out / "heldout", label_rule_version=None)
         metrics = evaluation.metrics
         report["heldout"] = {key: metrics.get(key) for key in ("n", "accuracy", "false_explored_rate", "precision", "recall", "roc_auc")}
-        report["heldout"]["label_rule"] = heldout_label_rule(heldout)
+        rule = label_rule(heldout.parent)
+        report["heldout"]["label_rule"] = None if rule is None else rule.version
         report["heldout"]["at_target_false_explored"] = reading_at_bound(evaluation.probabilities_csv)
         if (heldout.parent / "manifest.csv").is_file():
             report["heldout"]["false_explored"] = false_explored_breakdown(evaluation.probabilities_csv, heldout)

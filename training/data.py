@@ -31,6 +31,7 @@ from explorekit.nn.render import (
     snap_levels,
 )
 from training.artefacts import draw_artefacts
+from training.labels import LabelRule, rule_from_mapping
 
 
 class DatasetError(ValueError):
@@ -71,6 +72,12 @@ def generation_config(dataset: Path) -> dict[str, Any]:
     """The generation config saved beside the data set (label rule, rendering), or {} when absent."""
     path = dataset / "generate_config.json"
     return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def label_rule(dataset: Path) -> LabelRule | None:
+    """The label rule a data set's snapshots were labelled by (its ``generate_config.json``), or None when it names none."""
+    labels = generation_config(dataset).get("labels")
+    return None if labels is None else rule_from_mapping(dict(labels))
 
 
 def load_split(dataset: Path, rows: list[dict[str, str]], split: str, size: int, max_images: int | None = None,

@@ -41,9 +41,9 @@ from explorekit.nn.specks import check_speck_fraction
 from explorekit.validation import ConfigError, check_choice, check_range
 from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
-from training.data import DatasetError, SplitData, augment, generation_config, load_framed_split, read_manifest, reference_heat
+from training.data import DatasetError, SplitData, augment, label_rule, load_framed_split, read_manifest, reference_heat
 from training.distill import class_activation, distillation_loss, shape_loss
-from training.labels import rule_from_mapping
+from training.labels import LabelRule
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
 from training.operating_point import fold_margin, row_sources, strictest_threshold
 from training.sampling import EpisodeBalancedSampler
@@ -276,7 +276,7 @@ def _set_up_torch(cfg: dict[str, Any]) -> torch.device:
 def _load_data(cfg: dict[str, Any], dataset: Path) -> tuple[list[dict[str, str]], Any, dict[str, SplitData]]:
     """The manifest rows, the data set's label rule and the train, val and test splits as images."""
     rows = read_manifest(dataset)
-    rule = rule_from_mapping(dict(generation_config(dataset).get("labels", {})))
+    rule = label_rule(dataset) or LabelRule()
     distilled = [key for key in ("saliency_weight", "saliency_shape_weight") if float(cfg[key]) > 0]
     missing_bound = cfg["missing_heat_max_fraction"]
     if missing_bound is not None and not any(r.get("missing") for r in rows if r["split"] == "train"):
