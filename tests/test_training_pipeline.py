@@ -336,6 +336,23 @@ def test_frozen_batch_norm_keeps_the_loaded_statistics_while_the_weights_learn(t
         _train(dataset, tmp_path / "bad", "batch_norm=fixed")
 
 
+def test_frozen_stages_keep_the_first_feature_stages_as_loaded_while_the_later_ones_learn(trained, dataset, tmp_path):
+    out, _ = trained
+    earlier = torch.load(out / "best_weights.pt", weights_only=True)
+    start = (f"pretrained={out / 'best_weights.pt'}", "pretrained_head=true", "lr=1e-3")
+    _train(dataset, tmp_path / "frozen", *start, "frozen_stages=6")
+    after = torch.load(tmp_path / "frozen" / "best_weights.pt", weights_only=True)
+    kept = [name for name in earlier if name.startswith(tuple(f"features.{stage}." for stage in range(6)))]
+    assert kept and any(name.endswith("running_var") for name in kept)
+    assert all(torch.equal(after[name], earlier[name]) for name in kept)
+    for learnt in ("features.6.0.block.0.0.weight", "features.8.1.running_var", "classifier.1.weight"):
+        assert not torch.allclose(after[learnt], earlier[learnt], atol=1e-5, rtol=0)
+    with pytest.raises(ConfigError, match="frozen_stages=2 .*pretrained is null"):
+        _train(dataset, tmp_path / "fresh", "frozen_stages=2")
+    with pytest.raises(ConfigError, match="frozen_stages"):
+        _train(dataset, tmp_path / "all", *start, "frozen_stages=9")
+
+
 def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):
     other = tmp_path / "other"
     shutil.copytree(dataset, other)

@@ -30,6 +30,7 @@ import torch
 from explorekit.nn.input_encoding import ENCODINGS, encode
 from explorekit.nn.model import (
     CLASS_NAMES,
+    FEATURE_STAGES,
     OUTPUT_STRIDES,
     CheckpointMetadata,
     Classifier,
@@ -71,6 +72,10 @@ def validate(cfg: dict[str, Any]) -> None:
     check_range("threads", cfg["threads"], low=1, high=256, integer=True)
     check_choice("balance", cfg["balance"], ("class_weights", "episode", "none"))
     check_choice("batch_norm", cfg["batch_norm"], ("train", "frozen"))
+    check_range("frozen_stages", cfg["frozen_stages"], low=0, high=FEATURE_STAGES - 1, integer=True)
+    if int(cfg["frozen_stages"]) > 0 and not cfg["pretrained"]:
+        raise ConfigError(f"frozen_stages={cfg['frozen_stages']} keeps stages as loaded, but pretrained is null: "
+                          "freezing a fresh network keeps random filters; give pretrained= or set frozen_stages=0")
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
@@ -313,6 +318,8 @@ def _build_classifier(cfg: dict[str, Any], rule: Any, device: torch.device) -> t
         _load_pretrained(model, str(cfg["pretrained"]), bool(cfg["pretrained_head"]))
     # NHWC convolutions: 29 instead of 23 training images/s on the 2-core CPU (B1, 128 px, batch 16).
     model = model.to(memory_format=torch.channels_last)
+    for parameter in model.features[: int(cfg["frozen_stages"])].parameters():
+        parameter.requires_grad_(False)
     return model, Classifier(module=model, metadata=metadata, weights_sha256="")
 
 
@@ -332,7 +339,8 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     rows, rule, splits = _load_data(cfg, dataset)
     model, classifier = _build_classifier(cfg, rule, device)
     train_split = splits["train"]
-    optimizer = torch.optim.Adam(model.parameters(), lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
+    trainable = [parameter for parameter in model.parameters() if parameter.requires_grad]
+    optimizer = torch.optim.Adam(trainable, lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
     counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
     weights = counts.sum() / (2 * counts) if cfg["balance"] == "class_weights" else np.ones(2)
     episode = cfg["balance"] == "episode"
@@ -430,7 +438,7 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
 
     cfg, batch, steps, first = session.cfg, session.batch, session.steps_per_epoch, progress.step_in_epoch
     order = np.random.default_rng([int(cfg["seed"]), progress.epoch]).permutation(len(session.splits["train"].labels))
-    train_mode(session.model, str(cfg["batch_norm"]))
+    train_mode(session.model, str(cfg["batch_norm"]), int(cfg["frozen_stages"]))
     bar = tqdm(range(first, steps), desc=f"epoch {progress.epoch + 1}/{cfg['epochs']}", unit="step",
                disable=not cfg["progress"], initial=first, total=steps)
     t0 = time.perf_counter()
@@ -454,11 +462,13 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
     return running, out_of_time
 
 
-def train_mode(model: torch.nn.Module, batch_norm: str) -> torch.nn.Module:
+def train_mode(model: torch.nn.Module, batch_norm: str, frozen_stages: int = 0) -> torch.nn.Module:
     """``model`` in training mode; with ``batch_norm="frozen"`` its BatchNorms stay in eval mode, normalising with the
     statistics they were loaded with while their scale and shift still learn: at small batches (8 at 500 px) the
-    batch statistics are noisy, and running statistics that follow them (momentum 0.1) forget the loaded ones."""
+    batch statistics are noisy, and running statistics that follow them (momentum 0.1) forget the loaded ones.
+    The first ``frozen_stages`` feature stages stay in eval mode whole, so their statistics stay as loaded too."""
     model.train()
+    model.features[:frozen_stages].eval()
     if batch_norm == "frozen":
         for module in model.modules():
             if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
@@ -476,7 +486,7 @@ def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> No
     cfg, device, classifier, val_split = session.cfg, session.device, session.classifier, session.splits["val"]
     val_p = predict(classifier, val_split.images, session.batch, device, autocast(cfg, device))
     val_loss, source_losses = validation_losses(val_p, val_split, session.criterion, device, _select_sources(cfg))
-    train_mode(session.model, str(cfg["batch_norm"]))
+    train_mode(session.model, str(cfg["batch_norm"]), int(cfg["frozen_stages"]))
     record = {"epoch": progress.epoch + 1, "step": progress.global_step, "train_loss": running[0] / max(1, running[2]),
               "train_accuracy": running[1] / max(1, running[2]), "val_loss": val_loss,
               "val_accuracy": float(np.mean((val_p >= 0.5) == (val_split.labels == 1))),

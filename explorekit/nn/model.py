@@ -52,6 +52,8 @@ CHECKPOINT_FORMAT_VERSION = 1
 OUTPUT_STRIDES: tuple[int, ...] = (32, 16)
 # features[6] is B1's last downsampling stage (stride 16 → 32); its first block's depthwise conv strides.
 _LAST_DOWNSAMPLING = 6
+# B1's model.features: the stem, seven MBConv stages and the 1 × 1 convolution whose map is the CAM's.
+FEATURE_STAGES = 9
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "data" / "termination_b1.pt"
 TRAIN_HINT = "train one with `python -m training.train` (see training/MODEL_CARD.md) or select one with classifier.checkpoint=<path>"
 THREADS_ENV = "EXPLOREKIT_TORCH_THREADS"
