@@ -23,7 +23,7 @@ patience: 3                # early stopping on validation loss
 select_sources: null        # val sources (training.combine's folder names) whose loss picks the best model and stops early; null: every val map
 balance: class_weights     # class_weights (loss weights) | episode (each episode shows both labels equally often, training.sampling) | none
 batch_norm: train          # train: BatchNorm statistics follow the batches | frozen: kept as loaded (pretrained=), for fine-tuning at small batches
-frozen_stages: 0           # the first N of B1's 9 feature stages (1: the stem) keep their weights and BatchNorm statistics as loaded (pretrained=): the low-level filters that read walls and specks stay as the earlier stage learnt them; at most 8, so the CAM's stage learns
+frozen_stages: 0           # the first N of B1's 9 feature stages (1: the stem) keep their weights and BatchNorm statistics as loaded (pretrained=), so a fine-tune changes only the later stages and the head; at most 8, so the CAM's stage learns
 late_weight: 0.0           # balance=episode: tilt an episode's not-explored draws towards its last snapshots, weight exp(late_weight * coverage)
 source_weights: null       # balance=episode: {source: weight} share of the batches per source (training.combine's folder names), every training source named; null: every episode equally likely
 saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
