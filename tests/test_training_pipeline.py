@@ -347,6 +347,8 @@ def test_frozen_stages_keep_the_first_feature_stages_as_loaded_while_the_later_o
     assert all(torch.equal(after[name], earlier[name]) for name in kept)
     for learnt in ("features.6.0.block.0.0.weight", "features.8.1.running_var", "classifier.1.weight"):
         assert not torch.allclose(after[learnt], earlier[learnt], atol=1e-5, rtol=0)
+    with pytest.raises(ConfigError, match="frozen_stages differs from the run that saved it"):
+        _train(dataset, tmp_path / "frozen", *start, "frozen_stages=4")
     with pytest.raises(ConfigError, match="frozen_stages=2 .*pretrained is null"):
         _train(dataset, tmp_path / "fresh", "frozen_stages=2")
     with pytest.raises(ConfigError, match="frozen_stages"):

@@ -587,6 +587,10 @@ def _load_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.O
     if not path.is_file():
         return {}
     state = torch.load(path, map_location="cpu", weights_only=False)
+    saved, trained = len(state["optimizer"]["param_groups"][0]["params"]), len(optimizer.param_groups[0]["params"])
+    if saved != trained:
+        raise ConfigError(f"resume state {path} trains {saved} parameter tensors and this run {trained}: frozen_stages "
+                          "differs from the run that saved it; resume with its frozen_stages, or use a new output_dir")
     model.load_state_dict(state.pop("model"))
     optimizer.load_state_dict(state.pop("optimizer"))
     print(f"resuming from {path}: epoch {state['epoch']}, step {state['global_step']}", flush=True)
