@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from cnn_fixtures import REAL_RUNS
-from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
+from explorekit.nn.model import CheckpointMetadata, Classifier, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
 from training.acceptance import measure, reading_at_bound, real_runs
 from training.combine import combine
@@ -29,6 +29,7 @@ from training.readings import main as readings_main
 from training.recalibrate import main as recalibrate_main
 from training.refit import main as refit_main
 from training.soup import main as soup_main
+from training.teacher import teacher_mask
 from training.train import preprocess_batch, train
 from training.weights import main as weights_main
 from training.weights import trained_head
@@ -353,6 +354,48 @@ def test_frozen_stages_keep_the_first_feature_stages_as_loaded_while_the_later_o
         _train(dataset, tmp_path / "fresh", "frozen_stages=2")
     with pytest.raises(ConfigError, match="frozen_stages"):
         _train(dataset, tmp_path / "all", *start, "frozen_stages=9")
+
+
+def _kl_to(weights: Path, start: dict[str, torch.Tensor], images: np.ndarray) -> float:
+    """Mean KL(start ‖ trained) of the two networks' readings of ``images`` (64 px grey), both in eval mode."""
+    nets = []
+    for state in (start, torch.load(weights, weights_only=True)):
+        net = build_model(output_stride=16)
+        net.load_state_dict(state)
+        nets.append(net.eval())
+    meta = CheckpointMetadata(input_size=64, label_rule_version=LABEL_RULE_VERSION, encoding="frontier", output_stride=16)
+    x = preprocess_batch(Classifier(module=nets[0], metadata=meta, weights_sha256=""), images, torch.device("cpu"))
+    with torch.no_grad():
+        p, q = (torch.log_softmax(net(x), dim=1) for net in nets)
+    return float(torch.nn.functional.kl_div(q, p, reduction="batchmean", log_target=True))
+
+
+def test_a_teacher_keeps_the_fine_tune_reading_as_it_did(trained, dataset, tmp_path):
+    out, _ = trained
+    start_file = out / "best_weights.pt"
+    start = torch.load(start_file, weights_only=True)
+    run = (f"pretrained={start_file}", "pretrained_head=true", "lr=3e-3", "max_steps_per_epoch=6")
+    _train(dataset, tmp_path / "free", *run)
+    _train(dataset, tmp_path / "taught", *run, f"teacher={start_file}", "teacher_weight=50")
+    images = load_framed_split(dataset, _rows(dataset), "train", 64, {"margin_fraction": 0.1, "interpolation": "levels"}).images
+    free, taught = (_kl_to(tmp_path / name / "best_weights.pt", start, images) for name in ("free", "taught"))
+    assert free > 1e-3 and taught < 0.5 * free
+    with pytest.raises(ConfigError, match="teacher_weight=1.0 .*teacher is null"):
+        _train(dataset, tmp_path / "bad", *run, "teacher_weight=1.0")
+    with pytest.raises(ConfigError, match="teacher=.* only with teacher_weight > 0"):
+        _train(dataset, tmp_path / "bad", *run, f"teacher={start_file}")
+    with pytest.raises(ConfigError, match=r"teacher_sources=\['published'\].*selects no training map"):
+        _train(dataset, tmp_path / "bad", *run, f"teacher={start_file}", "teacher_weight=1", "teacher_sources=[published]")
+    with pytest.raises(ConfigError, match="teacher=.*is not a file"):
+        _train(dataset, tmp_path / "bad", *run, f"teacher={tmp_path / 'none.pt'}", "teacher_weight=1")
+
+
+def test_the_teacher_reads_only_the_named_sources():
+    sources = ["published", "sim9m", "published", "simcleanm"]
+    assert teacher_mask(sources, ["published"], "mixed").tolist() == [True, False, True, False]
+    assert teacher_mask(sources, None, "mixed").all()
+    with pytest.raises(ConfigError, match=r"\['sim9c'\] selects no training map"):
+        teacher_mask(sources, ["published", "sim9c"], "mixed")
 
 
 def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):

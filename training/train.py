@@ -48,6 +48,7 @@ from training.labels import LabelRule
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
 from training.operating_point import fold_margin, row_sources, strictest_threshold
 from training.sampling import EpisodeBalancedSampler
+from training.teacher import check_teacher, teacher_loss, teacher_mask
 
 RESUME_FILE = "resume.pt"
 BEST_FILE = "best_weights.pt"
@@ -77,6 +78,7 @@ def validate(cfg: dict[str, Any]) -> None:
         raise ConfigError(f"frozen_stages={cfg['frozen_stages']} keeps stages as loaded, but pretrained is null: "
                           "freezing a fresh network keeps random filters; give pretrained= or set frozen_stages=0")
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
+    check_teacher(cfg)
     check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("saliency_shape_weight", cfg["saliency_shape_weight"], low=0.0, high=100.0)
@@ -135,27 +137,28 @@ def preprocess_batch(classifier: Classifier, images: np.ndarray, device: torch.d
     return classifier.normalise(encode(grey, classifier.metadata.encoding))
 
 
-def _load_pretrained(model: torch.nn.Module, path: str, keep_head: bool) -> None:
+def _load_pretrained(model: torch.nn.Module, path: str, keep_head: bool, key: str = "pretrained") -> None:
     """B1 weights from a local file: ImageNet, or an earlier stage's state dict (``best_weights.pt``).
 
     The 2-class head is freshly initialised unless ``keep_head``, which needs a file with a 2-class head
-    (continuing a stage at another learning rate, say).
+    (continuing a stage at another learning rate, say). ``key`` is the option that named the file, for the errors.
     """
     file = Path(path).expanduser()
     if not file.is_file():
-        raise ConfigError(f"pretrained={path!r} is not a file; give a local EfficientNet-B1 state dict (explorekit never downloads)")
+        raise ConfigError(f"{key}={path!r} is not a file; give a local EfficientNet-B1 state dict (explorekit never downloads)")
     state = torch.load(file, map_location="cpu", weights_only=True)
     if keep_head:
         head = {k: v for k, v in state.items() if k.startswith("classifier.")}
         expected = {k: v.shape for k, v in model.state_dict().items() if k.startswith("classifier.")}
         if {k: v.shape for k, v in head.items()} != expected:
-            raise ConfigError(f"pretrained_head=true but pretrained={path!r} has no {len(CLASS_NAMES)}-class head "
-                              f"({ {k: tuple(v.shape) for k, v in head.items()} }); set pretrained_head=false")
+            cause, hint = ("pretrained_head=true but ", "; set pretrained_head=false") if key == "pretrained" else ("", "")
+            raise ConfigError(f"{cause}{key}={path!r} has no {len(CLASS_NAMES)}-class head "
+                              f"({ {k: tuple(v.shape) for k, v in head.items()} }){hint}")
     else:
         state = {k: v for k, v in state.items() if not k.startswith("classifier.")}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if unexpected or any(not k.startswith("classifier.") for k in missing):
-        raise ConfigError(f"pretrained={path!r} does not fit EfficientNet-B1 (missing {missing[:3]}, unexpected {unexpected[:3]})")
+        raise ConfigError(f"{key}={path!r} does not fit EfficientNet-B1 (missing {missing[:3]}, unexpected {unexpected[:3]})")
 
 
 def logits(classifier: Classifier, images: np.ndarray, batch_size: int, device: torch.device,
@@ -260,6 +263,8 @@ class _Session:
     sampler: EpisodeBalancedSampler | None
     steps_per_epoch: int
     tracker: _Tracker
+    teacher: torch.nn.Module | None = None
+    taught: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -351,8 +356,24 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
         steps_per_epoch = min(steps_per_epoch, int(cfg["max_steps_per_epoch"]))
     state = _load_resume(out_dir, model, optimizer)
     tracker = _Tracker(cfg, out_dir, state.get("mlflow_run_id"))
+    teacher, taught = _teacher(cfg, train_split, dataset, device)
     return _Session(cfg, device, dataset, out_dir, rows, splits, model, classifier, optimizer, criterion, sampler, steps_per_epoch,
-                    tracker), state
+                    tracker, teacher, taught), state
+
+
+def _teacher(cfg: dict[str, Any], train_split: SplitData, dataset: Path,
+             device: torch.device) -> tuple[torch.nn.Module | None, np.ndarray | None]:
+    """The fixed network of ``teacher`` in eval mode and which training rows it reads (``training.teacher``); None without one."""
+    if not cfg["teacher"]:
+        return None, None
+    sources = None if cfg["teacher_sources"] is None else [str(name) for name in cfg["teacher_sources"]]
+    taught = teacher_mask(row_sources(train_split.rows), sources, str(dataset))
+    teacher = build_model(output_stride=int(cfg["output_stride"])).to(device)
+    _load_pretrained(teacher, str(cfg["teacher"]), keep_head=True, key="teacher")
+    teacher = teacher.to(memory_format=torch.channels_last).eval()
+    for parameter in teacher.parameters():
+        parameter.requires_grad_(False)
+    return teacher, taught
 
 
 SHIPPED_MODELS = (Path(__file__).resolve().parent.parent / "explorekit" / "data").resolve()
@@ -416,10 +437,16 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
                         float(cfg["artefact_probability"]), str(cfg["artefact_rays"]), float(cfg["zoom_thin_walls"]))
     images, heat = augmented if isinstance(augmented, tuple) else (augmented, None)
     targets = torch.from_numpy(split.labels[idx]).to(device)
+    inputs = preprocess_batch(session.classifier, images, device).contiguous(memory_format=torch.channels_last)
     with autocast(cfg, device):
-        features = model.features(preprocess_batch(session.classifier, images, device).contiguous(memory_format=torch.channels_last))
+        features = model.features(inputs)
         logits = model.classifier(torch.flatten(model.avgpool(features), 1))
     loss = session.criterion(logits.float(), targets)
+    if session.teacher is not None and session.taught[idx].any():
+        used = torch.from_numpy(session.taught[idx]).to(device)
+        with torch.no_grad(), autocast(cfg, device):
+            taught = session.teacher(inputs[used])
+        loss = loss + float(cfg["teacher_weight"]) * teacher_loss(logits[used], taught)
     if heat is not None:
         cam = class_activation(features, model.classifier[-1].weight)
         loss = loss + float(cfg["saliency_weight"]) * distillation_loss(cam, heat, targets)

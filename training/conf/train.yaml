@@ -29,6 +29,9 @@ source_weights: null       # balance=episode: {source: weight} share of the batc
 saliency_weight: 0.0       # > 0: add saliency_weight · (1 − Pearson) between our not-explored CAM and the manifest's reference heat (training.distill)
 saliency_shape_weight: 0.0 # > 0: add saliency_shape_weight · the mean squared difference of the two heats min-max normalised, as the θ threshold sees them (training.distill)
 missing_heat_max_fraction: null  # a share: a simulated not-explored snapshot that misses at most this much of its final free cells takes its missing map as reference heat (training.missing_maps); null: none
+teacher: null              # a weights file (as for pretrained=) whose readings the fine-tune keeps: teacher_weight · KL(teacher ‖ student) (training.teacher)
+teacher_weight: 0.0        # > 0 with teacher=
+teacher_sources: null      # the training sources the teacher reads, e.g. [published]; null: every training map
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 zoom_thin_walls: 0.0       # share of them averaged without keeping every wall pixel: thin, broken walls as in the published images
