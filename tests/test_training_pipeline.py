@@ -386,6 +386,8 @@ def test_a_teacher_keeps_the_fine_tune_reading_as_it_did(trained, dataset, tmp_p
         _train(dataset, tmp_path / "bad", *run, f"teacher={start_file}")
     with pytest.raises(ConfigError, match=r"teacher_sources=\['published'\].*selects no training map"):
         _train(dataset, tmp_path / "bad", *run, f"teacher={start_file}", "teacher_weight=1", "teacher_sources=[published]")
+    with pytest.raises(ConfigError, match=r"teacher_sources=\['published'\] names what a teacher reads, but teacher is null"):
+        _train(dataset, tmp_path / "bad", *run, "teacher_sources=[published]")
     with pytest.raises(ConfigError, match="teacher=.*is not a file"):
         _train(dataset, tmp_path / "bad", *run, f"teacher={tmp_path / 'none.pt'}", "teacher_weight=1")
 

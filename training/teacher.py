@@ -21,7 +21,7 @@ from explorekit.validation import ConfigError, check_range
 
 
 def check_teacher(cfg: dict[str, Any]) -> None:
-    """``teacher`` and ``teacher_weight`` come together; ``teacher_sources`` is null or a non-empty list."""
+    """``teacher`` and ``teacher_weight`` come together; ``teacher_sources`` only with them, as null or a non-empty list."""
     check_range("teacher_weight", cfg["teacher_weight"], low=0.0, high=100.0)
     weighted, named = float(cfg["teacher_weight"]) > 0, bool(cfg["teacher"])
     if weighted and not named:
@@ -30,6 +30,9 @@ def check_teacher(cfg: dict[str, Any]) -> None:
     if named and not weighted:
         raise ConfigError(f"teacher={cfg['teacher']!r} is read only with teacher_weight > 0; set one, or leave teacher null")
     sources = cfg["teacher_sources"]
+    if sources is not None and not named:
+        raise ConfigError(f"teacher_sources={sources!r} names what a teacher reads, but teacher is null; give teacher= "
+                          "and teacher_weight=, or leave teacher_sources null")
     if sources is not None and (isinstance(sources, str) or not list(sources)):
         raise ConfigError(f"teacher_sources={sources!r} must be null (every training map) or a non-empty list of sources, "
                           "e.g. [published]")
