@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from cnn_fixtures import REAL_RUNS
-from explorekit.nn.model import CheckpointMetadata, Classifier, build_model, load_checkpoint, save_checkpoint
+from explorekit.nn.model import CheckpointMetadata, build_model, load_checkpoint, save_checkpoint
 from explorekit.validation import ConfigError
 from training.acceptance import measure, reading_at_bound, real_runs
 from training.combine import combine
@@ -356,18 +356,20 @@ def test_frozen_stages_keep_the_first_feature_stages_as_loaded_while_the_later_o
         _train(dataset, tmp_path / "all", *start, "frozen_stages=9")
 
 
-def _kl_to(weights: Path, start: dict[str, torch.Tensor], images: np.ndarray) -> float:
-    """Mean KL(start ‖ trained) of the two networks' readings of ``images`` (64 px grey), both in eval mode."""
-    nets = []
-    for state in (start, torch.load(weights, weights_only=True)):
-        net = build_model(output_stride=16)
+def _kl_to(run: Path, start: dict[str, torch.Tensor], dataset: Path) -> float:
+    """Mean KL(start ‖ trained) of the two networks' readings of the train images, both in eval mode, framed and
+    encoded as the run's checkpoint says (its best weights: the checkpoint itself has the operating point folded in)."""
+    classifier = load_checkpoint(run / "ck.pt")
+    meta = classifier.metadata
+    images = load_framed_split(dataset, _rows(dataset), "train", meta.input_size, meta.render).images
+    x = preprocess_batch(classifier, images, torch.device("cpu"))
+    readings = []
+    for state in (start, torch.load(run / "best_weights.pt", weights_only=True)):
+        net = build_model(output_stride=meta.output_stride)
         net.load_state_dict(state)
-        nets.append(net.eval())
-    meta = CheckpointMetadata(input_size=64, label_rule_version=LABEL_RULE_VERSION, encoding="frontier", output_stride=16)
-    x = preprocess_batch(Classifier(module=nets[0], metadata=meta, weights_sha256=""), images, torch.device("cpu"))
-    with torch.no_grad():
-        p, q = (torch.log_softmax(net(x), dim=1) for net in nets)
-    return float(torch.nn.functional.kl_div(q, p, reduction="batchmean", log_target=True))
+        with torch.no_grad():
+            readings.append(torch.log_softmax(net.eval()(x), dim=1))
+    return float(torch.nn.functional.kl_div(readings[1], readings[0], reduction="batchmean", log_target=True))
 
 
 def test_a_teacher_keeps_the_fine_tune_reading_as_it_did(trained, dataset, tmp_path):
@@ -377,8 +379,7 @@ def test_a_teacher_keeps_the_fine_tune_reading_as_it_did(trained, dataset, tmp_p
     run = (f"pretrained={start_file}", "pretrained_head=true", "lr=3e-3", "max_steps_per_epoch=6")
     _train(dataset, tmp_path / "free", *run)
     _train(dataset, tmp_path / "taught", *run, f"teacher={start_file}", "teacher_weight=50")
-    images = load_framed_split(dataset, _rows(dataset), "train", 64, {"margin_fraction": 0.1, "interpolation": "levels"}).images
-    free, taught = (_kl_to(tmp_path / name / "best_weights.pt", start, images) for name in ("free", "taught"))
+    free, taught = (_kl_to(tmp_path / name, start, dataset) for name in ("free", "taught"))
     assert free > 1e-3 and taught < 0.5 * free
     with pytest.raises(ConfigError, match="teacher_weight=1.0 .*teacher is null"):
         _train(dataset, tmp_path / "bad", *run, "teacher_weight=1.0")

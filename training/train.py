@@ -442,11 +442,11 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
         features = model.features(inputs)
         logits = model.classifier(torch.flatten(model.avgpool(features), 1))
     loss = session.criterion(logits.float(), targets)
-    if session.teacher is not None and session.taught[idx].any():
-        used = torch.from_numpy(session.taught[idx]).to(device)
+    used = None if session.taught is None else torch.from_numpy(session.taught[idx]).to(device)
+    if session.teacher is not None and bool(used.any()):
         with torch.no_grad(), autocast(cfg, device):
-            taught = session.teacher(inputs[used])
-        loss = loss + float(cfg["teacher_weight"]) * teacher_loss(logits[used], taught)
+            reference = session.teacher(inputs[used])
+        loss = loss + float(cfg["teacher_weight"]) * teacher_loss(logits[used], reference)
     if heat is not None:
         cam = class_activation(features, model.classifier[-1].weight)
         loss = loss + float(cfg["saliency_weight"]) * distillation_loss(cam, heat, targets)
