@@ -82,7 +82,8 @@ def test_fast_and_library_paths_agree(checkpoint, grids, cls) -> None:
     assert cls(cls.Config(checkpoint=checkpoint)).uses_fast_path  # auto
     a, b = fast.compute(grids[0]), library.compute(grids[0])
     # an untrained network's CAM cancels terms of both signs: fp32 rounding reached 1.3e-4 of the
-    # normalised heat on one CPU (the shipped checkpoint agrees to 2e-6); a wrong formula differs by ~0.1
+    # normalised heat on one CPU (the shipped checkpoint agrees to 2e-6); Grad-CAM++'s weights in place
+    # of Grad-CAM's move this map's heat by 0.88
     assert np.abs(a.heat - b.heat).max() < 1e-3
     assert np.array_equal(a.labels, b.labels)
     # the fast path folds BatchNorm into the convolutions: the same network up to fp32 rounding
