@@ -53,20 +53,24 @@ def test_the_sim9c_config_plans_the_88_noisy_episodes_of_the_model_card():
     assert {e.building.building_id for e in plan if e.building.kind == "kth" and e.building.split == "val"} == {"kth_50037764_PLAN1"}
 
 
-def _buildings(config: str) -> set[str]:
-    return {e.building.building_id for e in plan_episodes(load_config(config, []))}
+def _plan_of(config: str) -> list:
+    return plan_episodes(load_config(config, []))
+
+
+def _buildings(plan: list) -> set[str]:
+    return {e.building.building_id for e in plan}
 
 
 def test_the_wider_configs_add_buildings_that_no_other_set_draws():
-    wide, wider = plan_episodes(load_config("generate_simwide", [])), plan_episodes(load_config("generate_simwider", []))
+    wide, wider = _plan_of("generate_simwide"), _plan_of("generate_simwider")
     assert Counter(e.building.split for e in wide) == {"train": 180} and Counter(e.building.split for e in wider) == {"train": 360}
     assert all(e.building.kind == "procedural" and e.lidar and e.slam for e in wide + wider)
-    sim9c, simwide, simwider = _buildings("generate_sim9c"), _buildings("generate_simwide"), _buildings("generate_simwider")
-    assert (len(simwide), len(simwider)) == (180, 360)
+    sim9c, simwide, simwider = _buildings(_plan_of("generate_sim9c")), _buildings(wide), _buildings(wider)
+    assert (len(simwide), len(simwider)) == (180, 360)  # one run per building
     assert not (sim9c & simwide or sim9c & simwider or simwide & simwider)
 
 
 def test_the_wide_clean_config_runs_the_wide_buildings_on_the_simulators_own_lidar():
-    clean = plan_episodes(load_config("generate_simwideclean", []))
-    assert {e.building.building_id for e in clean} == _buildings("generate_simwide")
+    clean = _plan_of("generate_simwideclean")
+    assert _buildings(clean) == _buildings(_plan_of("generate_simwide"))
     assert len(clean) == 180 and not any(e.lidar or e.slam for e in clean)
