@@ -7,7 +7,9 @@ The held-out test buildings are never used for training or model selection.
 The KTH plans of the train and val splits are large (up to 88 × 265 m), far larger than the held-out
 ones. Besides whole-plan episodes, a split can run episodes on *tiles* of its own KTH plans: windows
 of the plan closed by a wall frame, about the size of the test buildings. They carry the drawing style
-of the real plans into training without ever touching a held-out building.
+of the real plans into training without ever touching a held-out building. A split can also run
+episodes on *published worlds* (``training.published_worlds``): the free space of a published gmapping
+map of one of its environments, walled in; only train-split environments of the published manifest.
 """
 
 from __future__ import annotations
@@ -23,9 +25,11 @@ from explorekit.engine.grid import CellState, OccupancyGrid, Pose2D
 from explorekit.engine.maps import GroundTruthMap, clearance_m, default_start, load_map_server, reachable_area, traversable_mask
 from explorekit_maps.procedural import ProceduralConfig, generate_plan, rotate_map, save_with_rooms
 from explorekit_maps.sources import bundled_maps
+from training.published_worlds import WorldSource, load_world, world_sources
 
 SPLITS = ("train", "val", "test")
 TEST_KTH: tuple[str, ...] = ("kth_50052751", "kth_50052752", "kth_50052754", "kth_50052748", "kth_50052750")
+PUBLISHED_WORLD_RESOLUTION_M = 0.1  # the cells of a published world, as the bundled KTH plans'
 
 
 class SplitError(ValueError):
@@ -38,11 +42,12 @@ class Building:
 
     building_id: str
     split: str
-    kind: str  # "kth", "kth_tile" or "procedural"
+    kind: str  # "kth", "kth_tile", "published" or "procedural"
     seed: int = 0
     rotation_deg: float = 0.0
-    source: str = ""  # kth_tile: the bundled plan it is cut from
-    options: tuple[tuple[str, float], ...] = ()  # procedural: options over the generation config's ``procedural``
+    source: str = ""  # kth_tile: the bundled plan it is cut from; published: the map image it is made of
+    # procedural: options over the generation config's ``procedural``; published: its ``longer_side_m``
+    options: tuple[tuple[str, float], ...] = ()
     window: tuple[int, int, int, int] = (0, 0, 0, 0)  # kth_tile: row, col, height, width in cells
 
     def load(self, procedural: dict) -> GroundTruthMap:
@@ -51,6 +56,9 @@ class Building:
             gt = load_map_server(bundled_maps()[self.building_id], self.building_id)
         elif self.kind == "kth_tile":
             gt = crop_map(load_map_server(bundled_maps()[self.source], self.source), self.window, self.building_id)
+        elif self.kind == "published":
+            source = WorldSource(self.building_id, Path(self.source), float(dict(self.options)["longer_side_m"]))
+            gt = load_world(source, PUBLISHED_WORLD_RESOLUTION_M, self.building_id)
         else:
             gt = generate_plan(ProceduralConfig(seed=self.seed, **{**procedural, **dict(self.options)}))
         return rotate_map(gt, self.rotation_deg, self.building_id) if self.rotation_deg else gt
@@ -135,7 +143,9 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
 
     Tiles (``tiles``: ``size_cells``, ``stride_cells``) are cut from the split's own KTH plans when
     its ``kth_tile_runs`` is positive. ``procedural_sets`` adds named groups of procedural buildings
-    with their own options (``procedural_<name>_<seed>``). Procedural seeds are
+    with their own options (``procedural_<name>_<seed>``). ``published_worlds`` (``manifest``, ``count``,
+    ``longer_side_m``) adds the worlds of that many train-split environments of a published manifest
+    (``published_<environment>``); no other split may have them. Procedural seeds are
     ``seed_offset + [seed_start, seed_start + procedural)`` so that splits never share a seed; a
     deterministic ``rotated_fraction`` of them is turned by a seed-derived angle.
     """
@@ -145,6 +155,17 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
     start = int(section.get("seed_start", 0)) + seed_offset
     for seed in range(start, start + int(section.get("procedural", 0))):
         out.append(_procedural(f"procedural_{seed}", split, seed, rotated_fraction, ()))
+    worlds = section.get("published_worlds")
+    if worlds:
+        if split != "train":
+            raise SplitError(f"splits.{split}.published_worlds: only the train split runs published worlds "
+                             "(the published val environments judge the classifier)")
+        for source in world_sources(Path(worlds["manifest"]), int(worlds["count"]), tuple(worlds["longer_side_m"])):
+            building_id = f"published_{source.environment}"
+            rng = np.random.default_rng([zlib.crc32(building_id.encode()), 7])
+            angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
+            out.append(Building(building_id, split, "published", rotation_deg=round(angle, 1), source=str(source.image),
+                                options=(("longer_side_m", source.longer_side_m),)))
     for group in section.get("procedural_sets", []):
         first = int(group.get("seed_start", 0)) + seed_offset
         options = tuple(sorted(dict(group.get("options", {})).items()))

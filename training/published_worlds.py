@@ -1,0 +1,163 @@
+"""Simulation worlds drawn from the published gmapping maps: the free space of a run's last map, walled in.
+
+The simulated train split holds four KTH plans (and tiles of them) beside procedural buildings, while
+the published data set holds the gmapping maps of 182 train-split KTH and MIT environments. The last map
+of each such run shows the whole floor its robot reached. Its free pixels, walled in on every side, make
+a closed building of that layout for the simulator. Exploring it with our robot gives snapshots of real
+floor plans, labelled by the rule against our own final map, with no building of the held-out set or
+of the published val split among them.
+
+The map is read as the published image holds it, about a fifth of a metre per pixel (the image is the
+whole map resized into 500 px). Free pixels that no 3 × 3 block of free pixels covers are dropped: rays
+and slivers, not rooms. So is every free region but the largest (4-connected). The rest is walls and
+furniture: the unknown pockets inside the free space become obstacles. The image's scale is not
+published, so each world draws the length of its longer side from ``longer_side_m`` (seeded by its id),
+and the free mask is resized to cells of ``resolution_m``.
+
+``python -m training.published_worlds MANIFEST OUT.png [--count N] [--dataset D]``: the figure of the model
+card. Per world, the published map it is made of, the world, and with ``--dataset`` the last snapshot of
+its first episode in that generated data set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from explorekit.engine.grid import CellState, OccupancyGrid
+from explorekit.engine.maps import GroundTruthMap
+from explorekit.nn.render import EXTERNAL_FREE_MIN
+
+WALL_CELLS = 2  # the frame of wall cells left around the free space
+
+
+class PublishedWorldError(ValueError):
+    """A published map that gives no world, or a manifest that names no such map."""
+
+
+@dataclass(frozen=True)
+class WorldSource:
+    """The map a world is made of: its environment, the image of the run's last snapshot, and its longer side in metres."""
+
+    environment: str
+    image: Path
+    longer_side_m: float
+
+
+def last_maps(manifest: Path, split: str = "train") -> dict[str, Path]:
+    """Per environment of ``split`` in a ``training.published`` manifest: the image of the latest snapshot of its first run."""
+    with manifest.open(newline="") as handle:
+        rows = [row for row in csv.DictReader(handle) if row["split"] == split]
+    if not rows:
+        raise PublishedWorldError(f"{manifest} has no {split!r} rows")
+    best: dict[str, tuple[str, float, str]] = {}
+    for row in rows:
+        key = (row["run"], -float(row["time_s"]))
+        current = best.get(row["building"])
+        if current is None or key < (current[0], -current[1]):
+            best[row["building"]] = (row["run"], float(row["time_s"]), row["path"])
+    return {environment: manifest.parent / path for environment, (_, _, path) in sorted(best.items())}
+
+
+def world_sources(manifest: Path, count: int, longer_side_m: tuple[float, float], split: str = "train") -> list[WorldSource]:
+    """The first ``count`` environments of ``split`` by name, each with its seeded longer side in ``longer_side_m``."""
+    low, high = (float(v) for v in longer_side_m)
+    if not 0 < low <= high:
+        raise PublishedWorldError(f"longer_side_m {list(longer_side_m)} must be two lengths 0 < low <= high")
+    maps = list(last_maps(manifest, split).items())
+    if count > len(maps):
+        raise PublishedWorldError(f"{count} published worlds asked for, but {manifest} has {len(maps)} {split!r} environments")
+    out = []
+    for environment, image in maps[:count]:
+        rng = np.random.default_rng([zlib.crc32(environment.encode()), 11])
+        out.append(WorldSource(environment, image, round(float(rng.uniform(low, high)), 2)))
+    return out
+
+
+def world_of(grey: np.ndarray, longer_side_m: float, resolution_m: float, map_id: str) -> GroundTruthMap:
+    """The closed building of one published map image: its kept free pixels free, every other cell a wall."""
+    free = (np.asarray(grey) >= EXTERNAL_FREE_MIN).astype(np.uint8)
+    free = cv2.morphologyEx(free, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
+    if count < 2:
+        raise PublishedWorldError(f"{map_id}: the map has no free region wider than two pixels")
+    largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x, y, w, h = (int(v) for v in stats[largest, :4])
+    region = (labels[y : y + h, x : x + w] == largest).astype(np.uint8)
+    scale = longer_side_m / max(w, h) / resolution_m
+    cells = cv2.resize(region, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_NEAREST)
+    data = np.full((cells.shape[0] + 2 * WALL_CELLS, cells.shape[1] + 2 * WALL_CELLS), CellState.OCCUPIED, dtype=np.int8)
+    data[WALL_CELLS:-WALL_CELLS, WALL_CELLS:-WALL_CELLS][cells > 0] = CellState.FREE
+    return GroundTruthMap(map_id, OccupancyGrid(data, resolution_m), None, "published_kth_mit")
+
+
+def load_world(source: WorldSource, resolution_m: float, map_id: str) -> GroundTruthMap:
+    """``world_of`` the image of ``source``; raises ``PublishedWorldError`` naming a file that cannot be read."""
+    grey = cv2.imread(str(source.image), cv2.IMREAD_GRAYSCALE)
+    if grey is None:
+        raise PublishedWorldError(f"{source.image}: cannot be read as a grey image (world {map_id})")
+    return world_of(grey, source.longer_side_m, resolution_m, map_id)
+
+
+def worlds_figure(manifest: Path, out: Path, count: int, dataset: Path | None = None,
+                  longer_side_m: tuple[float, float] = (40.0, 100.0)) -> Path:
+    """Write the side-by-side figure of the first ``count`` worlds (module docstring) to ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sources = world_sources(manifest, count, longer_side_m)
+    last = _last_snapshots(dataset) if dataset is not None else {}
+    rows = 3 if dataset is not None else 2
+    fig, axes = plt.subplots(rows, count, figsize=(2.4 * count, 2.4 * rows), squeeze=False)
+    for k, source in enumerate(sources):
+        world = load_world(source, 0.1, source.environment)
+        panels = [cv2.imread(str(source.image), cv2.IMREAD_GRAYSCALE),
+                  np.where(world.grid.data == CellState.FREE, 254, 0).astype(np.uint8)]
+        titles = [source.environment, f"world, {source.longer_side_m:.0f} m"]
+        if dataset is not None:
+            snapshot = last.get(f"published_{source.environment}")
+            panels.append(cv2.imread(str(dataset / snapshot), cv2.IMREAD_GRAYSCALE) if snapshot else np.full((8, 8), 205, np.uint8))
+            titles.append("last snapshot" if snapshot else "no episode kept")
+        for row, (panel, title) in enumerate(zip(panels, titles)):
+            axes[row, k].imshow(panel, cmap="gray", vmin=0, vmax=255)
+            axes[row, k].set_title(title, fontsize=7)
+            axes[row, k].axis("off")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def _last_snapshots(dataset: Path) -> dict[str, str]:
+    """Per building of a generated data set's manifest: the path of the latest snapshot of its first run."""
+    with (dataset / "manifest.csv").open(newline="") as handle:
+        rows = [row for row in csv.DictReader(handle) if row["run"] == "0"]
+    latest: dict[str, tuple[float, str]] = {}
+    for row in rows:
+        if float(row["time_s"]) >= latest.get(row["building"], (-1.0, ""))[0]:
+            latest[row["building"]] = (float(row["time_s"]), row["path"])
+    return {building: path for building, (_, path) in latest.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="training.published_worlds", description=__doc__.splitlines()[0])
+    parser.add_argument("manifest", type=Path, help="a training.published manifest")
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--count", type=int, default=6)
+    parser.add_argument("--dataset", type=Path, default=None, help="a data set generated on the worlds (generate_simpub)")
+    args = parser.parse_args(argv)
+    print(worlds_figure(args.manifest, args.out, args.count, args.dataset))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
