@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from collections import Counter
 from pathlib import Path
 
@@ -13,7 +14,7 @@ from explorekit.engine.grid import CellState
 from explorekit.engine.maps import default_start, reachable_area
 from training.buildings import SplitError, buildings_of
 from training.conf_io import load_config
-from training.generate import plan_episodes
+from training.generate import generate, plan_episodes
 from training.published import write_dataset
 from training.published_worlds import PublishedWorldError, load_world, main, world_of, world_sources
 
@@ -86,7 +87,7 @@ def test_only_the_train_split_runs_published_worlds(manifest) -> None:
         buildings_of("val", section, 1_000_000, 0.5)
 
 
-def test_the_simpub_config_plans_one_noisy_run_per_train_environment(manifest) -> None:
+def test_the_simpub_configs_plan_one_noisy_and_one_clean_run_per_train_environment(manifest) -> None:
     path, rows = manifest
     cfg = load_config("generate_simpub", [f"splits.train.published_worlds.manifest={path}"])
     plan = plan_episodes(cfg)
@@ -94,10 +95,22 @@ def test_the_simpub_config_plans_one_noisy_run_per_train_environment(manifest) -
     assert Counter((e.building.split, e.building.kind) for e in plan) == {("train", "published"): len(train)}
     assert {e.building.building_id for e in plan} == {f"published_{e}" for e in train}
     assert all(e.lidar and e.slam for e in plan)
+    clean = plan_episodes(load_config("generate_simpubclean", [f"splits.train.published_worlds.manifest={path}"]))
+    assert {e.building for e in clean} == {e.building for e in plan} and not any(e.lidar or e.slam for e in clean)
 
 
-def test_the_figure_shows_each_world_beside_its_published_map(manifest, tmp_path) -> None:
+def test_episodes_on_two_worlds_are_labelled_and_drawn_beside_their_maps(manifest, tmp_path) -> None:
     path, _ = manifest
-    assert main([str(path), str(tmp_path / "worlds.png"), "--count", "3"]) == 0
-    figure = cv2.imread(str(tmp_path / "worlds.png"))
-    assert figure is not None and figure.shape[:2] == (2 * 288, 3 * 288)  # three worlds, two panels each
+    dataset = tmp_path / "simpub"
+    cfg = load_config("generate_simpub", [f"splits.train.published_worlds.manifest={path}", "splits.train.published_worlds.count=2",
+                                          f"dataset_dir={dataset}", "max_time_s=300", "min_final_coverage=0.0", "progress=false"])
+    with generate(cfg).open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    sources = world_sources(path, 2, (40.0, 100.0))
+    assert {row["building"] for row in rows} == {f"published_{s.environment}" for s in sources}
+    assert {row["label"] for row in rows} == {"explored", "not-explored"} and all((dataset / row["path"]).is_file() for row in rows)
+    assert main([str(dataset), str(tmp_path / "worlds.png"), "--count", "2"]) == 0
+    figure = cv2.imread(str(tmp_path / "worlds.png"), cv2.IMREAD_UNCHANGED)
+    assert figure is not None and figure.shape == (3 * 216, 2 * 216)  # grey; two worlds, three panels each
+    with pytest.raises(PublishedWorldError, match="no generate_config.json"):
+        main([str(tmp_path), str(tmp_path / "none.png")])

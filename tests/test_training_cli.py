@@ -62,8 +62,8 @@ def test_help_prints_the_keys_of_the_config(capsys, module, name):
     assert importlib.import_module(module).main(["--help"]) == 0
     out = capsys.readouterr().out
     assert out.startswith(f"usage: python -m {module} [--config-name=NAME] [key=value ...]")
-    assert ("configs: generate, generate_sim9c, generate_simclean, generate_simpub, generate_simwide, generate_simwideclean, "
-            "generate_simwider, generate_tiny, generate_tiny_heldout, train, train_tiny") in out
+    assert ("configs: generate, generate_sim9c, generate_simclean, generate_simpub, generate_simpubclean, generate_simwide, "
+            "generate_simwideclean, generate_simwider, generate_tiny, generate_tiny_heldout, train, train_tiny") in out
     assert "dataset_dir:" in out and "Traceback" not in out
     if name == "train":
         assert "checkpoint_out: ${output_dir}/termination_b1.pt" in out and "overwrite: false" in out

@@ -7,16 +7,16 @@ a closed building of that layout for the simulator. Exploring it with our robot 
 floor plans, labelled by the rule against our own final map, with no building of the held-out set or
 of the published val split among them.
 
-The map is read as the published image holds it, about a fifth of a metre per pixel (the image is the
-whole map resized into 500 px). Free pixels that no 3 × 3 block of free pixels covers are dropped: rays
-and slivers, not rooms. So is every free region but the largest (4-connected). The rest is walls and
-furniture: the unknown pockets inside the free space become obstacles. The image's scale is not
-published, so each world draws the length of its longer side from ``longer_side_m`` (seeded by its id),
-and the free mask is resized to cells of ``resolution_m``.
+The map is read at the published image's resolution (the whole map resized into 500 px). Free pixels
+that no 3 × 3 block of free pixels covers are dropped: rays and slivers, not rooms. So is every free
+region but the largest (4-connected). The rest is walls and furniture: the unknown pockets inside the
+free space become obstacles. The image's scale is not published, so each world draws the length of its
+longer side from ``longer_side_m`` (seeded by its id), and the free mask is resized to cells of
+``resolution_m``.
 
-``python -m training.published_worlds MANIFEST OUT.png [--count N] [--dataset D]``: the figure of the model
-card. Per world, the published map it is made of, the world, and with ``--dataset`` the last snapshot of
-its first episode in that generated data set.
+``python -m training.published_worlds DATASET OUT.png [--count N]``: the figure of the model card, from a
+data set that ``training.generate`` made on the worlds. Per world: the published map it is made of, the
+world, and the last snapshot of its first episode.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from explorekit.engine.maps import GroundTruthMap
 from explorekit.nn.render import EXTERNAL_FREE_MIN
 
 WALL_CELLS = 2  # the frame of wall cells left around the free space
+FIGURE_DPI = 90
 
 
 class PublishedWorldError(ValueError):
@@ -56,13 +57,12 @@ def last_maps(manifest: Path, split: str = "train") -> dict[str, Path]:
         rows = [row for row in csv.DictReader(handle) if row["split"] == split]
     if not rows:
         raise PublishedWorldError(f"{manifest} has no {split!r} rows")
-    best: dict[str, tuple[str, float, str]] = {}
+    first: dict[str, dict[str, str]] = {}
     for row in rows:
-        key = (row["run"], -float(row["time_s"]))
-        current = best.get(row["building"])
-        if current is None or key < (current[0], -current[1]):
-            best[row["building"]] = (row["run"], float(row["time_s"]), row["path"])
-    return {environment: manifest.parent / path for environment, (_, _, path) in sorted(best.items())}
+        current = first.get(row["building"])
+        if current is None or (row["run"], -float(row["time_s"])) < (current["run"], -float(current["time_s"])):
+            first[row["building"]] = row
+    return {environment: manifest.parent / row["path"] for environment, row in sorted(first.items())}
 
 
 def world_sources(manifest: Path, count: int, longer_side_m: tuple[float, float], split: str = "train") -> list[WorldSource]:
@@ -105,35 +105,40 @@ def load_world(source: WorldSource, resolution_m: float, map_id: str) -> GroundT
     return world_of(grey, source.longer_side_m, resolution_m, map_id)
 
 
-def worlds_figure(manifest: Path, out: Path, count: int, dataset: Path | None = None,
-                  longer_side_m: tuple[float, float] = (40.0, 100.0)) -> Path:
-    """Write the side-by-side figure of the first ``count`` worlds (module docstring) to ``out``."""
+def worlds_figure(dataset: Path, out: Path, count: int) -> Path:
+    """Write the figure of the first ``count`` worlds of a data set generated on them (module docstring) to ``out``."""
+    import json
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sources = world_sources(manifest, count, longer_side_m)
-    last = _last_snapshots(dataset) if dataset is not None else {}
-    rows = 3 if dataset is not None else 2
-    fig, axes = plt.subplots(rows, count, figsize=(2.4 * count, 2.4 * rows), squeeze=False)
+    config_path = dataset / "generate_config.json"
+    if not config_path.is_file():
+        raise PublishedWorldError(f"{dataset} has no generate_config.json: not a data set of training.generate")
+    worlds = json.loads(config_path.read_text())["splits"]["train"].get("published_worlds")
+    if not worlds:
+        raise PublishedWorldError(f"{dataset} was generated without published worlds (splits.train.published_worlds)")
+    sources = world_sources(Path(worlds["manifest"]), min(count, int(worlds["count"])), tuple(worlds["longer_side_m"]))
+    last = _last_snapshots(dataset)
+    fig, axes = plt.subplots(3, len(sources), figsize=(2.4 * len(sources), 7.2), squeeze=False)
     for k, source in enumerate(sources):
         world = load_world(source, 0.1, source.environment)
-        panels = [cv2.imread(str(source.image), cv2.IMREAD_GRAYSCALE),
-                  np.where(world.grid.data == CellState.FREE, 254, 0).astype(np.uint8)]
-        titles = [source.environment, f"world, {source.longer_side_m:.0f} m"]
-        if dataset is not None:
-            snapshot = last.get(f"published_{source.environment}")
-            panels.append(cv2.imread(str(dataset / snapshot), cv2.IMREAD_GRAYSCALE) if snapshot else np.full((8, 8), 205, np.uint8))
-            titles.append("last snapshot" if snapshot else "no episode kept")
-        for row, (panel, title) in enumerate(zip(panels, titles)):
+        snapshot = last.get(f"published_{source.environment}")
+        panels = [(cv2.imread(str(source.image), cv2.IMREAD_GRAYSCALE), source.environment),
+                  (np.where(world.grid.data == CellState.FREE, 254, 0).astype(np.uint8), f"world, {source.longer_side_m:.0f} m"),
+                  (cv2.imread(str(dataset / snapshot), cv2.IMREAD_GRAYSCALE) if snapshot else np.full((8, 8), 205, np.uint8),
+                   "last snapshot" if snapshot else "no episode kept")]
+        for row, (panel, title) in enumerate(panels):
             axes[row, k].imshow(panel, cmap="gray", vmin=0, vmax=255)
             axes[row, k].set_title(title, fontsize=7)
             axes[row, k].axis("off")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=FIGURE_DPI)
     plt.close(fig)
+    cv2.imwrite(str(out), cv2.imread(str(out), cv2.IMREAD_GRAYSCALE), [cv2.IMWRITE_PNG_COMPRESSION, 9])  # all grey
     return out
 
 
@@ -150,12 +155,11 @@ def _last_snapshots(dataset: Path) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="training.published_worlds", description=__doc__.splitlines()[0])
-    parser.add_argument("manifest", type=Path, help="a training.published manifest")
+    parser.add_argument("dataset", type=Path, help="a data set generated on the worlds (generate_simpub)")
     parser.add_argument("out", type=Path)
     parser.add_argument("--count", type=int, default=6)
-    parser.add_argument("--dataset", type=Path, default=None, help="a data set generated on the worlds (generate_simpub)")
     args = parser.parse_args(argv)
-    print(worlds_figure(args.manifest, args.out, args.count, args.dataset))
+    print(worlds_figure(args.dataset, args.out, args.count))
     return 0
 
 
