@@ -106,9 +106,8 @@ def kth_tiles(split: str, kth_ids: list[str], size: int, stride: int, rotated_fr
         image = cv2.imread(str(plans[plan].with_suffix(".png")), cv2.IMREAD_GRAYSCALE)
         for k, window in enumerate(tile_windows(image.shape, size, stride)):
             building_id = f"{plan}__tile{k}"
-            rng = np.random.default_rng([zlib.crc32(building_id.encode()), 7])
-            angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
-            out.append(Building(building_id, split, "kth_tile", rotation_deg=round(angle, 1), source=plan, window=window))
+            angle = _turn(zlib.crc32(building_id.encode()), rotated_fraction)
+            out.append(Building(building_id, split, "kth_tile", rotation_deg=angle, source=plan, window=window))
     return out
 
 
@@ -162,9 +161,8 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
                              "(the published val environments judge the classifier)")
         for source in world_sources(Path(worlds["manifest"]), int(worlds["count"]), tuple(worlds["longer_side_m"])):
             building_id = f"published_{source.environment}"
-            rng = np.random.default_rng([zlib.crc32(building_id.encode()), 7])
-            angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
-            out.append(Building(building_id, split, "published", rotation_deg=round(angle, 1), source=str(source.image),
+            angle = _turn(zlib.crc32(building_id.encode()), rotated_fraction)
+            out.append(Building(building_id, split, "published", rotation_deg=angle, source=str(source.image),
                                 options=(("longer_side_m", source.longer_side_m),)))
     for group in section.get("procedural_sets", []):
         first = int(group.get("seed_start", 0)) + seed_offset
@@ -175,9 +173,13 @@ def buildings_of(split: str, section: dict, seed_offset: int, rotated_fraction: 
 
 
 def _procedural(building_id: str, split: str, seed: int, rotated_fraction: float, options: tuple) -> Building:
-    rng = np.random.default_rng([seed, 7])
-    angle = float(rng.uniform(-180, 180)) if rng.random() < rotated_fraction else 0.0
-    return Building(building_id, split, "procedural", seed, round(angle, 1), options=options)
+    return Building(building_id, split, "procedural", seed, _turn(seed, rotated_fraction), options=options)
+
+
+def _turn(key: int, rotated_fraction: float) -> float:
+    """A building's turn in degrees (0.1° steps), drawn from ``key``: a random angle for a ``rotated_fraction`` share, else 0."""
+    rng = np.random.default_rng([key, 7])
+    return round(float(rng.uniform(-180, 180)), 1) if rng.random() < rotated_fraction else 0.0
 
 
 def random_start(gt: GroundTruthMap, robot_radius_m: float, rng: np.random.Generator, extra_clearance_m: float = 0.3) -> Pose2D:
