@@ -48,6 +48,8 @@ def test_worlds_come_from_train_environments_only_with_a_seeded_size(manifest) -
         world_sources(path, len(train) + 1, (40.0, 100.0))
     with pytest.raises(PublishedWorldError, match="longer_side_m"):
         world_sources(path, 1, (100.0, 40.0))
+    with pytest.raises(PublishedWorldError, match="does not exist; write it with `python -m training.published`"):
+        world_sources(path.parent / "absent.csv", 1, (40.0, 100.0))
 
 
 def test_a_world_is_one_closed_free_region_of_its_drawn_length(manifest) -> None:
@@ -112,5 +114,5 @@ def test_episodes_on_two_worlds_are_labelled_and_drawn_beside_their_maps(manifes
     assert main([str(dataset), str(tmp_path / "worlds.png"), "--count", "2"]) == 0
     figure = cv2.imread(str(tmp_path / "worlds.png"), cv2.IMREAD_UNCHANGED)
     assert figure is not None and figure.shape == (3 * 216, 2 * 216)  # grey; two worlds, three panels each
-    with pytest.raises(PublishedWorldError, match="no generate_config.json"):
+    with pytest.raises(PublishedWorldError, match="names no splits.train.published_worlds"):
         main([str(tmp_path), str(tmp_path / "none.png")])

@@ -25,11 +25,10 @@ from explorekit.engine.grid import CellState, OccupancyGrid, Pose2D
 from explorekit.engine.maps import GroundTruthMap, clearance_m, default_start, load_map_server, reachable_area, traversable_mask
 from explorekit_maps.procedural import ProceduralConfig, generate_plan, rotate_map, save_with_rooms
 from explorekit_maps.sources import bundled_maps
-from training.published_worlds import WorldSource, load_world, world_sources
+from training.published_worlds import WORLD_RESOLUTION_M, WorldSource, load_world, world_sources
 
 SPLITS = ("train", "val", "test")
 TEST_KTH: tuple[str, ...] = ("kth_50052751", "kth_50052752", "kth_50052754", "kth_50052748", "kth_50052750")
-PUBLISHED_WORLD_RESOLUTION_M = 0.1  # the cells of a published world, as the bundled KTH plans'
 
 
 class SplitError(ValueError):
@@ -58,7 +57,7 @@ class Building:
             gt = crop_map(load_map_server(bundled_maps()[self.source], self.source), self.window, self.building_id)
         elif self.kind == "published":
             source = WorldSource(self.building_id, Path(self.source), float(dict(self.options)["longer_side_m"]))
-            gt = load_world(source, PUBLISHED_WORLD_RESOLUTION_M, self.building_id)
+            gt = load_world(source, WORLD_RESOLUTION_M, self.building_id)
         else:
             gt = generate_plan(ProceduralConfig(seed=self.seed, **{**procedural, **dict(self.options)}))
         return rotate_map(gt, self.rotation_deg, self.building_id) if self.rotation_deg else gt

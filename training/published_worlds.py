@@ -35,6 +35,8 @@ from explorekit.engine.maps import GroundTruthMap
 from explorekit.nn.render import EXTERNAL_FREE_MIN
 
 WALL_CELLS = 2  # the frame of wall cells left around the free space
+WORLD_RESOLUTION_M = 0.1  # the cells of a world, as the bundled KTH plans'
+TRAIN = "train"  # the only split whose environments become worlds
 FIGURE_DPI = 90
 
 
@@ -51,12 +53,14 @@ class WorldSource:
     longer_side_m: float
 
 
-def last_maps(manifest: Path, split: str = "train") -> dict[str, Path]:
-    """Per environment of ``split`` in a ``training.published`` manifest: the image of the latest snapshot of its first run."""
+def last_maps(manifest: Path) -> dict[str, Path]:
+    """Per train environment of a ``training.published`` manifest: the image of the latest snapshot of its first run."""
+    if not manifest.is_file():
+        raise PublishedWorldError(f"published manifest {manifest} does not exist; write it with `python -m training.published`")
     with manifest.open(newline="") as handle:
-        rows = [row for row in csv.DictReader(handle) if row["split"] == split]
+        rows = [row for row in csv.DictReader(handle) if row["split"] == TRAIN]
     if not rows:
-        raise PublishedWorldError(f"{manifest} has no {split!r} rows")
+        raise PublishedWorldError(f"{manifest} has no {TRAIN!r} rows")
     first: dict[str, dict[str, str]] = {}
     for row in rows:
         current = first.get(row["building"])
@@ -65,14 +69,14 @@ def last_maps(manifest: Path, split: str = "train") -> dict[str, Path]:
     return {environment: manifest.parent / row["path"] for environment, row in sorted(first.items())}
 
 
-def world_sources(manifest: Path, count: int, longer_side_m: tuple[float, float], split: str = "train") -> list[WorldSource]:
-    """The first ``count`` environments of ``split`` by name, each with its seeded longer side in ``longer_side_m``."""
+def world_sources(manifest: Path, count: int, longer_side_m: tuple[float, float]) -> list[WorldSource]:
+    """The first ``count`` train environments by name, each with its seeded longer side in ``longer_side_m``."""
     low, high = (float(v) for v in longer_side_m)
     if not 0 < low <= high:
         raise PublishedWorldError(f"longer_side_m {list(longer_side_m)} must be two lengths 0 < low <= high")
-    maps = list(last_maps(manifest, split).items())
+    maps = list(last_maps(manifest).items())
     if count > len(maps):
-        raise PublishedWorldError(f"{count} published worlds asked for, but {manifest} has {len(maps)} {split!r} environments")
+        raise PublishedWorldError(f"{count} published worlds asked for, but {manifest} has {len(maps)} {TRAIN!r} environments")
     out = []
     for environment, image in maps[:count]:
         rng = np.random.default_rng([zlib.crc32(environment.encode()), 11])
@@ -107,24 +111,22 @@ def load_world(source: WorldSource, resolution_m: float, map_id: str) -> GroundT
 
 def worlds_figure(dataset: Path, out: Path, count: int) -> Path:
     """Write the figure of the first ``count`` worlds of a data set generated on them (module docstring) to ``out``."""
-    import json
-
     import matplotlib
+
+    from training.data import generation_config
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    config_path = dataset / "generate_config.json"
-    if not config_path.is_file():
-        raise PublishedWorldError(f"{dataset} has no generate_config.json: not a data set of training.generate")
-    worlds = json.loads(config_path.read_text())["splits"]["train"].get("published_worlds")
+    worlds = generation_config(dataset).get("splits", {}).get(TRAIN, {}).get("published_worlds")
     if not worlds:
-        raise PublishedWorldError(f"{dataset} was generated without published worlds (splits.train.published_worlds)")
+        raise PublishedWorldError(f"{dataset} is no data set of training.generate on published worlds "
+                                  "(its generate_config.json names no splits.train.published_worlds)")
     sources = world_sources(Path(worlds["manifest"]), min(count, int(worlds["count"])), tuple(worlds["longer_side_m"]))
     last = _last_snapshots(dataset)
     fig, axes = plt.subplots(3, len(sources), figsize=(2.4 * len(sources), 7.2), squeeze=False)
     for k, source in enumerate(sources):
-        world = load_world(source, 0.1, source.environment)
+        world = load_world(source, WORLD_RESOLUTION_M, source.environment)
         snapshot = last.get(f"published_{source.environment}")
         panels = [(cv2.imread(str(source.image), cv2.IMREAD_GRAYSCALE), source.environment),
                   (np.where(world.grid.data == CellState.FREE, 254, 0).astype(np.uint8), f"world, {source.longer_side_m:.0f} m"),
@@ -144,10 +146,10 @@ def worlds_figure(dataset: Path, out: Path, count: int) -> Path:
 
 def _last_snapshots(dataset: Path) -> dict[str, str]:
     """Per building of a generated data set's manifest: the path of the latest snapshot of its first run."""
-    with (dataset / "manifest.csv").open(newline="") as handle:
-        rows = [row for row in csv.DictReader(handle) if row["run"] == "0"]
+    from training.data import read_manifest
+
     latest: dict[str, tuple[float, str]] = {}
-    for row in rows:
+    for row in (row for row in read_manifest(dataset) if row["run"] == "0"):
         if float(row["time_s"]) >= latest.get(row["building"], (-1.0, ""))[0]:
             latest[row["building"]] = (float(row["time_s"]), row["path"])
     return {building: path for building, (_, path) in latest.items()}
