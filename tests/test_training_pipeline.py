@@ -20,6 +20,7 @@ from training.acceptance import measure, reading_at_bound, real_runs
 from training.combine import combine
 from training.conf_io import load_config
 from training.data import DatasetError, load_framed_split
+from training.domain import domain_loss, reverse_gradient
 from training.evaluate import EvaluationError, evaluate_termination
 from training.evaluate import main as evaluate_main
 from training.generate import MANIFEST_FIELDS, generate
@@ -423,6 +424,54 @@ def test_the_best_model_is_chosen_on_the_named_val_sources(dataset, tmp_path):
         _train(tmp_path / "mixed", tmp_path / "plain", "balance=none", "source_weights={other:1.0}")
     with pytest.raises(ConfigError, match="must be a mapping of source to weight"):
         _train(tmp_path / "mixed", tmp_path / "list", "balance=episode", "source_weights=[1.0,2.0]")
+
+
+def test_the_domain_loss_reverses_its_gradient_into_the_features():
+    x = torch.tensor([1.0, -2.0, 3.0], requires_grad=True)
+    (reverse_gradient(x, 0.25) * torch.tensor([4.0, 8.0, -4.0])).sum().backward()
+    assert x.grad.tolist() == [-1.0, -2.0, 1.0]
+    torch.manual_seed(0)
+    head = torch.nn.Sequential(torch.nn.Linear(3, 1), torch.nn.Flatten(0))
+    published = torch.tensor([True, False])
+    features = torch.randn(2, 3)
+    plain = features.clone().requires_grad_(True)
+    torch.nn.functional.binary_cross_entropy_with_logits(head(plain), published.float()).backward()
+    head_grad = head[0].weight.grad.clone()
+    head.zero_grad()
+    reversed_ = features.clone().requires_grad_(True)
+    domain_loss(head, reversed_, published, 0.5).backward()
+    # the discriminator descends its own loss; the features get the opposite direction, at half the size
+    assert torch.allclose(head[0].weight.grad, head_grad)
+    assert torch.allclose(reversed_.grad, -0.5 * plain.grad)
+    # a batch of one kind has nothing to tell apart
+    assert float(domain_loss(head, features, torch.tensor([True, True]), 0.5)) == 0.0
+
+
+def test_a_domain_adversarial_fine_tune_trains_resumes_and_ships_the_plain_network(trained, dataset, tmp_path):
+    other = tmp_path / "other"
+    shutil.copytree(dataset, other)
+    combine(tmp_path / "mixed", [dataset, other])
+    out, _ = trained
+    run = (f"pretrained={out / 'best_weights.pt'}", "pretrained_head=true", "lr=3e-3", "max_steps_per_epoch=4")
+    plain = load_checkpoint(_train(tmp_path / "mixed", tmp_path / "plain", *run))
+    adversarial = load_checkpoint(_train(tmp_path / "mixed", tmp_path / "adv", *run, "domain_weight=1.0", "domain_source=other"))
+    assert adversarial.metadata.training_data["config"]["domain_weight"] == 1.0
+    assert set(adversarial.module.state_dict()) == set(plain.module.state_dict())
+    weights = [dict(c.module.named_parameters())["features.0.0.weight"] for c in (plain, adversarial)]
+    assert not torch.equal(*weights)
+    resume = torch.load(tmp_path / "adv" / "resume.pt", weights_only=False)
+    assert set(resume["domain_head"]) == {"0.weight", "0.bias", "2.weight", "2.bias"}
+    assert len(resume["optimizer"]["param_groups"]) == 2
+    with pytest.raises(ConfigError, match="saved with a domain discriminator and this run has domain_weight 0"):
+        _train(tmp_path / "mixed", tmp_path / "adv", *run, "epochs=2")
+    with pytest.raises(ConfigError, match=r"tells 'elsewhere' maps from the others, but the train split of .* has the sources"):
+        _train(tmp_path / "mixed", tmp_path / "bad", *run, "domain_weight=1.0", "domain_source=elsewhere")
+    with pytest.raises(ConfigError, match="tells 'all' maps from the others.*one of them, with others beside it"):
+        _train(dataset, tmp_path / "one", *run, "domain_weight=1.0", "domain_source=all")
+    with pytest.raises(ConfigError, match="domain_weight=1.0 needs domain_source"):
+        _train(tmp_path / "mixed", tmp_path / "bad", *run, "domain_weight=1.0")
+    with pytest.raises(ConfigError, match="domain_weight"):
+        _train(tmp_path / "mixed", tmp_path / "bad", *run, "domain_weight=-1.0", "domain_source=other")
 
 
 def test_refit_sets_a_stricter_operating_point_without_training(trained, dataset, tmp_path, capsys):

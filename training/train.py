@@ -44,6 +44,7 @@ from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
 from training.data import DatasetError, SplitData, augment, label_rule, load_framed_split, read_manifest, reference_heat
 from training.distill import class_activation, distillation_loss, shape_loss
+from training.domain import check_domain, discriminator, domain_loss, published_mask
 from training.labels import LabelRule
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
 from training.operating_point import fold_margin, row_sources, strictest_threshold
@@ -79,6 +80,7 @@ def validate(cfg: dict[str, Any]) -> None:
                           "freezing a fresh network keeps random filters; give pretrained= or set frozen_stages=0")
     check_range("late_weight", cfg["late_weight"], low=0.0, high=100.0)
     check_teacher(cfg)
+    check_domain(cfg)
     check_source_weights(cfg.get("source_weights"), str(cfg["balance"]))
     check_range("saliency_weight", cfg["saliency_weight"], low=0.0, high=100.0)
     check_range("saliency_shape_weight", cfg["saliency_shape_weight"], low=0.0, high=100.0)
@@ -265,6 +267,8 @@ class _Session:
     tracker: _Tracker
     teacher: torch.nn.Module | None = None
     taught: np.ndarray | None = None
+    domain_head: torch.nn.Module | None = None
+    published: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -346,6 +350,9 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     train_split = splits["train"]
     trainable = [parameter for parameter in model.parameters() if parameter.requires_grad]
     optimizer = torch.optim.Adam(trainable, lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
+    domain_head, published = _domain(cfg, train_split, dataset, device)
+    if domain_head is not None:
+        optimizer.add_param_group({"params": list(domain_head.parameters()), "lr": float(cfg["domain_lr"])})
     counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
     weights = counts.sum() / (2 * counts) if cfg["balance"] == "class_weights" else np.ones(2)
     episode = cfg["balance"] == "episode"
@@ -354,11 +361,19 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     steps_per_epoch = math.ceil(len(train_split.labels) / int(cfg["batch_size"]))
     if cfg["max_steps_per_epoch"]:
         steps_per_epoch = min(steps_per_epoch, int(cfg["max_steps_per_epoch"]))
-    state = _load_resume(out_dir, model, optimizer)
+    state = _load_resume(out_dir, model, optimizer, domain_head)
     tracker = _Tracker(cfg, out_dir, state.get("mlflow_run_id"))
     teacher, taught = _teacher(cfg, train_split, dataset, device)
     return _Session(cfg, device, dataset, out_dir, rows, splits, model, classifier, optimizer, criterion, sampler, steps_per_epoch,
-                    tracker, teacher, taught), state
+                    tracker, teacher, taught, domain_head, published), state
+
+
+def _domain(cfg: dict[str, Any], train_split: SplitData, dataset: Path,
+            device: torch.device) -> tuple[torch.nn.Module | None, np.ndarray | None]:
+    """The discriminator of ``domain_weight`` and which training rows are of ``domain_source`` (``training.domain``); None without it."""
+    if float(cfg["domain_weight"]) == 0:
+        return None, None
+    return discriminator().to(device), published_mask(row_sources(train_split.rows), str(cfg["domain_source"]), str(dataset))
 
 
 def _teacher(cfg: dict[str, Any], train_split: SplitData, dataset: Path,
@@ -447,6 +462,10 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
         with torch.no_grad(), autocast(cfg, device):
             reference = session.teacher(inputs[used])
         loss = loss + float(cfg["teacher_weight"]) * teacher_loss(logits[used], reference)
+    if session.domain_head is not None:
+        published = torch.from_numpy(session.published[idx]).to(device)
+        pooled = torch.flatten(model.avgpool(features), 1)
+        loss = loss + domain_loss(session.domain_head, pooled, published, float(cfg["domain_weight"]))
     if heat is not None:
         cam = class_activation(features, model.classifier[-1].weight)
         loss = loss + float(cfg["saliency_weight"]) * distillation_loss(cam, heat, targets)
@@ -483,7 +502,7 @@ def _train_epoch(session: _Session, progress: _Progress, running: list[Any], dea
         out_of_time = time.monotonic() > deadline and step + 1 < steps
         if progress.global_step % int(cfg["save_every_steps"]) == 0 or out_of_time:
             _save_resume(session.out_dir, session.model, session.optimizer,
-                         {**progress.fields(step + 1), "running": running, "mlflow_run_id": session.tracker.run_id})
+                         {**progress.fields(step + 1), "running": running, "mlflow_run_id": session.tracker.run_id}, session.domain_head)
         if out_of_time:
             break
     return running, out_of_time
@@ -532,7 +551,8 @@ def _end_epoch(session: _Session, progress: _Progress, running: list[Any]) -> No
         progress.bad_epochs += 1
         progress.stopped = progress.bad_epochs >= int(cfg["patience"])
     progress.epoch, progress.step_in_epoch = progress.epoch + 1, 0
-    _save_resume(session.out_dir, session.model, session.optimizer, {**progress.fields(0), "mlflow_run_id": session.tracker.run_id})
+    _save_resume(session.out_dir, session.model, session.optimizer, {**progress.fields(0), "mlflow_run_id": session.tracker.run_id},
+                 session.domain_head)
 
 
 def _finish(cfg, classifier, splits, rows, dataset, out_dir, history, global_step, tracker, device) -> Path:  # noqa: PLR0913
@@ -603,13 +623,16 @@ def _resume_fields(epoch, step_in_epoch, global_step, history, best_loss, bad_ep
             "best_loss": best_loss, "bad_epochs": bad_epochs, "stopped": stopped}
 
 
-def _save_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer, fields: dict[str, Any]) -> None:
+def _save_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer, fields: dict[str, Any],
+                 domain_head: torch.nn.Module | None = None) -> None:
     tmp = out_dir / (RESUME_FILE + ".tmp")
-    torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), **fields}, tmp)
+    domain = {} if domain_head is None else {"domain_head": domain_head.state_dict()}
+    torch.save({"model": model.state_dict(), "optimizer": optimizer.state_dict(), **domain, **fields}, tmp)
     tmp.replace(out_dir / RESUME_FILE)
 
 
-def _load_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer) -> dict[str, Any]:
+def _load_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.Optimizer,
+                 domain_head: torch.nn.Module | None = None) -> dict[str, Any]:
     path = out_dir / RESUME_FILE
     if not path.is_file():
         return {}
@@ -618,6 +641,12 @@ def _load_resume(out_dir: Path, model: torch.nn.Module, optimizer: torch.optim.O
     if saved != trained:
         raise ConfigError(f"resume state {path} trains {saved} parameter tensors and this run {trained}: frozen_stages "
                           "differs from the run that saved it; resume with its frozen_stages, or use a new output_dir")
+    if ("domain_head" in state) != (domain_head is not None):
+        raise ConfigError(f"resume state {path} was saved {'with' if 'domain_head' in state else 'without'} a domain discriminator "
+                          "and this run has domain_weight " + ("0" if domain_head is None else "> 0") +
+                          "; resume with the domain_weight of the run that saved it, or use a new output_dir")
+    if domain_head is not None:
+        domain_head.load_state_dict(state.pop("domain_head"))
     model.load_state_dict(state.pop("model"))
     optimizer.load_state_dict(state.pop("optimizer"))
     print(f"resuming from {path}: epoch {state['epoch']}, step {state['global_step']}", flush=True)

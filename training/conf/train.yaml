@@ -32,6 +32,9 @@ missing_heat_max_fraction: null  # a share: a simulated not-explored snapshot th
 teacher: null              # a weights file (as for pretrained=) whose readings the fine-tune keeps: teacher_weight · KL(teacher ‖ student) (training.teacher)
 teacher_weight: 0.0        # > 0 with teacher=
 teacher_sources: null      # the training sources the teacher reads, e.g. [published]; null: every training map
+domain_weight: 0.0         # > 0: a discriminator tells domain_source maps from the others by the pooled features, its gradient reversed into the network at this scale (training.domain)
+domain_source: null        # the source of one kind of map, e.g. published
+domain_lr: 1.0e-3          # the discriminator's Adam learning rate: it starts fresh, so it learns faster than the network it reads
 zoom_probability: 0.5      # share of training images shrunk onto an unknown canvas (training.data.augment)
 zoom_range: [0.5, 1.0]     # their scale factor
 zoom_thin_walls: 0.0       # share of them averaged without keeping every wall pixel: thin, broken walls as in the published images
