@@ -42,27 +42,28 @@ def reverse_gradient(x: torch.Tensor, scale: float) -> torch.Tensor:
 
 
 def discriminator() -> torch.nn.Module:
-    """The published-or-simulated logit of a batch of pooled features ``[N, 1280]`` → ``[N]``."""
+    """The logit that a map is of ``domain_source``, from a batch of pooled features ``[N, 1280]`` → ``[N]``."""
     return torch.nn.Sequential(torch.nn.Linear(POOLED_FEATURES, HIDDEN), torch.nn.ReLU(), torch.nn.Linear(HIDDEN, 1),
                                torch.nn.Flatten(0))
 
 
-def domain_loss(head: torch.nn.Module, pooled: torch.Tensor, published: torch.Tensor, weight: float) -> torch.Tensor:
-    """The discriminator's cross entropy on ``pooled`` (targets: ``published``, a bool ``[N]``), its gradient into
-    ``pooled`` reversed and scaled by ``weight``. Zero when the batch holds one kind only: there is nothing to tell apart."""
-    if bool(published.all()) or not bool(published.any()):
+def domain_loss(head: torch.nn.Module, pooled: torch.Tensor, of_source: torch.Tensor, weight: float) -> torch.Tensor:
+    """The discriminator's cross entropy on ``pooled`` (targets: ``of_source``, a bool ``[N]``: which maps are of
+    ``domain_source``), its gradient into ``pooled`` reversed and scaled by ``weight``. Zero when the batch holds one
+    kind only: there is nothing to tell apart."""
+    if bool(of_source.all()) or not bool(of_source.any()):
         return pooled.new_zeros(())
     logit = head(reverse_gradient(pooled.float(), weight))
-    return torch.nn.functional.binary_cross_entropy_with_logits(logit, published.float())
+    return torch.nn.functional.binary_cross_entropy_with_logits(logit, of_source.float())
 
 
-def published_mask(sources: Sequence[str], published_source: str, dataset: str) -> np.ndarray:
-    """Which training rows are published maps (``training.combine``'s ``source`` column); a source name that no
+def source_mask(sources: Sequence[str], domain_source: str, dataset: str) -> np.ndarray:
+    """Which training rows are of ``domain_source`` (``training.combine``'s ``source`` column); a source name that no
     row has, or a data set of one source only, is a config error: there would be no second kind to tell apart."""
     names = np.asarray(sources)
-    mask = names == published_source
+    mask = names == domain_source
     if not mask.any() or mask.all():
-        raise ConfigError(f"domain_weight > 0 tells {published_source!r} maps from the others, but the train split of {dataset} "
+        raise ConfigError(f"domain_weight > 0 tells {domain_source!r} maps from the others, but the train split of {dataset} "
                           f"has the sources {sorted(set(names.tolist()))}; give domain_source one of them, with others beside it")
     return mask
 

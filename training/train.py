@@ -44,7 +44,7 @@ from training.artefacts import RAY_STYLES
 from training.conf_io import load_config, parse_args
 from training.data import DatasetError, SplitData, augment, label_rule, load_framed_split, read_manifest, reference_heat
 from training.distill import class_activation, distillation_loss, shape_loss
-from training.domain import check_domain, discriminator, domain_loss, published_mask
+from training.domain import check_domain, discriminator, domain_loss, source_mask
 from training.labels import LabelRule
 from training.metrics import binary_metrics, plot_confusion, plot_history, plot_roc_pr
 from training.operating_point import fold_margin, row_sources, strictest_threshold
@@ -268,7 +268,7 @@ class _Session:
     teacher: torch.nn.Module | None = None
     taught: np.ndarray | None = None
     domain_head: torch.nn.Module | None = None
-    published: np.ndarray | None = None
+    domain_rows: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -350,7 +350,7 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     train_split = splits["train"]
     trainable = [parameter for parameter in model.parameters() if parameter.requires_grad]
     optimizer = torch.optim.Adam(trainable, lr=float(cfg["lr"]), weight_decay=float(cfg["weight_decay"]))
-    domain_head, published = _domain(cfg, train_split, dataset, device)
+    domain_head, domain_rows = _domain(cfg, train_split, dataset, device)
     if domain_head is not None:
         optimizer.add_param_group({"params": list(domain_head.parameters()), "lr": float(cfg["domain_lr"])})
     counts = np.bincount(train_split.labels, minlength=2).astype(np.float64)
@@ -365,7 +365,7 @@ def _session(cfg: dict[str, Any], device: torch.device, dataset: Path, out_dir: 
     tracker = _Tracker(cfg, out_dir, state.get("mlflow_run_id"))
     teacher, taught = _teacher(cfg, train_split, dataset, device)
     return _Session(cfg, device, dataset, out_dir, rows, splits, model, classifier, optimizer, criterion, sampler, steps_per_epoch,
-                    tracker, teacher, taught, domain_head, published), state
+                    tracker, teacher, taught, domain_head, domain_rows), state
 
 
 def _domain(cfg: dict[str, Any], train_split: SplitData, dataset: Path,
@@ -373,7 +373,7 @@ def _domain(cfg: dict[str, Any], train_split: SplitData, dataset: Path,
     """The discriminator of ``domain_weight`` and which training rows are of ``domain_source`` (``training.domain``); None without it."""
     if float(cfg["domain_weight"]) == 0:
         return None, None
-    return discriminator().to(device), published_mask(row_sources(train_split.rows), str(cfg["domain_source"]), str(dataset))
+    return discriminator().to(device), source_mask(row_sources(train_split.rows), str(cfg["domain_source"]), str(dataset))
 
 
 def _teacher(cfg: dict[str, Any], train_split: SplitData, dataset: Path,
@@ -463,9 +463,9 @@ def _train_step(session: _Session, idx: np.ndarray, step_rng: np.random.Generato
             reference = session.teacher(inputs[used])
         loss = loss + float(cfg["teacher_weight"]) * teacher_loss(logits[used], reference)
     if session.domain_head is not None:
-        published = torch.from_numpy(session.published[idx]).to(device)
+        of_source = torch.from_numpy(session.domain_rows[idx]).to(device)
         pooled = torch.flatten(model.avgpool(features), 1)
-        loss = loss + domain_loss(session.domain_head, pooled, published, float(cfg["domain_weight"]))
+        loss = loss + domain_loss(session.domain_head, pooled, of_source, float(cfg["domain_weight"]))
     if heat is not None:
         cam = class_activation(features, model.classifier[-1].weight)
         loss = loss + float(cfg["saliency_weight"]) * distillation_loss(cam, heat, targets)
