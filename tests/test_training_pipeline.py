@@ -455,13 +455,15 @@ def test_a_domain_adversarial_fine_tune_trains_resumes_and_ships_the_plain_netwo
     run = (f"pretrained={out / 'best_weights.pt'}", "pretrained_head=true", "lr=3e-3", "max_steps_per_epoch=4")
     plain = load_checkpoint(_train(tmp_path / "mixed", tmp_path / "plain", *run))
     adversarial = load_checkpoint(_train(tmp_path / "mixed", tmp_path / "adv", *run, "domain_weight=1.0", "domain_source=other"))
+    weaker = load_checkpoint(_train(tmp_path / "mixed", tmp_path / "weak", *run, "domain_weight=0.1", "domain_source=other"))
     assert adversarial.metadata.training_data["config"]["domain_weight"] == 1.0
     assert set(adversarial.module.state_dict()) == set(plain.module.state_dict())
-    weights = [dict(c.module.named_parameters())["features.0.0.weight"] for c in (plain, adversarial)]
+    # the same draws and discriminator start at both weights: only the reversed gradient's scale tells the networks apart
+    weights = [dict(c.module.named_parameters())["features.0.0.weight"] for c in (weaker, adversarial)]
     assert not torch.equal(*weights)
     resume = torch.load(tmp_path / "adv" / "resume.pt", weights_only=False)
     assert set(resume["domain_head"]) == {"0.weight", "0.bias", "2.weight", "2.bias"}
-    assert len(resume["optimizer"]["param_groups"]) == 2
+    assert [group["lr"] for group in resume["optimizer"]["param_groups"]][1:] == [1e-3]  # the discriminator at domain_lr
     with pytest.raises(ConfigError, match="saved with a domain discriminator and this run has domain_weight 0"):
         _train(tmp_path / "mixed", tmp_path / "adv", *run, "epochs=2")
     with pytest.raises(ConfigError, match=r"tells 'elsewhere' maps from the others, but the train split of .* has the sources"):

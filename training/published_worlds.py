@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import zlib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +34,7 @@ import numpy as np
 from explorekit.engine.grid import CellState, OccupancyGrid
 from explorekit.engine.maps import GroundTruthMap
 from explorekit.nn.render import EXTERNAL_FREE_MIN
+from training.data import generation_config, read_manifest
 
 WALL_CELLS = 2  # the frame of wall cells left around the free space
 WORLD_RESOLUTION_M = 0.1  # the cells of a world, as the bundled KTH plans'
@@ -61,12 +63,17 @@ def last_maps(manifest: Path) -> dict[str, Path]:
         rows = [row for row in csv.DictReader(handle) if row["split"] == TRAIN]
     if not rows:
         raise PublishedWorldError(f"{manifest} has no {TRAIN!r} rows")
-    first: dict[str, dict[str, str]] = {}
+    return {environment: manifest.parent / row["path"] for environment, row in sorted(latest_of_first_runs(rows).items())}
+
+
+def latest_of_first_runs(rows: Iterable[Mapping[str, str]]) -> dict[str, Mapping[str, str]]:
+    """Per building of manifest rows: the row of the latest snapshot of its first run (runs ordered by name)."""
+    first: dict[str, Mapping[str, str]] = {}
     for row in rows:
         current = first.get(row["building"])
         if current is None or (row["run"], -float(row["time_s"])) < (current["run"], -float(current["time_s"])):
             first[row["building"]] = row
-    return {environment: manifest.parent / row["path"] for environment, row in sorted(first.items())}
+    return first
 
 
 def world_sources(manifest: Path, count: int, longer_side_m: tuple[float, float]) -> list[WorldSource]:
@@ -113,8 +120,6 @@ def worlds_figure(dataset: Path, out: Path, count: int) -> Path:
     """Write the figure of the first ``count`` worlds of a data set generated on them (module docstring) to ``out``."""
     import matplotlib
 
-    from training.data import generation_config
-
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -123,7 +128,7 @@ def worlds_figure(dataset: Path, out: Path, count: int) -> Path:
         raise PublishedWorldError(f"{dataset} is no data set of training.generate on published worlds "
                                   "(its generate_config.json names no splits.train.published_worlds)")
     sources = world_sources(Path(worlds["manifest"]), min(count, int(worlds["count"])), tuple(worlds["longer_side_m"]))
-    last = _last_snapshots(dataset)
+    last = {building: row["path"] for building, row in latest_of_first_runs(read_manifest(dataset)).items()}
     fig, axes = plt.subplots(3, len(sources), figsize=(2.4 * len(sources), 7.2), squeeze=False)
     for k, source in enumerate(sources):
         world = load_world(source, WORLD_RESOLUTION_M, source.environment)
@@ -142,17 +147,6 @@ def worlds_figure(dataset: Path, out: Path, count: int) -> Path:
     plt.close(fig)
     cv2.imwrite(str(out), cv2.imread(str(out), cv2.IMREAD_GRAYSCALE), [cv2.IMWRITE_PNG_COMPRESSION, 9])  # all grey
     return out
-
-
-def _last_snapshots(dataset: Path) -> dict[str, str]:
-    """Per building of a generated data set's manifest: the path of the latest snapshot of its first run."""
-    from training.data import read_manifest
-
-    latest: dict[str, tuple[float, str]] = {}
-    for row in (row for row in read_manifest(dataset) if row["run"] == "0"):
-        if float(row["time_s"]) >= latest.get(row["building"], (-1.0, ""))[0]:
-            latest[row["building"]] = (float(row["time_s"]), row["path"])
-    return {building: path for building, (_, path) in latest.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
