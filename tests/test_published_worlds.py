@@ -16,7 +16,7 @@ from training.buildings import SplitError, buildings_of
 from training.conf_io import load_config
 from training.generate import generate, plan_episodes
 from training.published import write_dataset
-from training.published_worlds import PublishedWorldError, load_world, main, world_of, world_sources
+from training.published_worlds import PublishedWorldError, last_maps, load_world, main, world_of, world_sources
 
 SOURCE = Path(__file__).resolve().parents[2] / "shared" / "maps" / "published_kth_mit"
 pytestmark = pytest.mark.skipif(not (SOURCE / "manifest.csv").is_file(), reason=f"the published collection is not at {SOURCE}")
@@ -66,6 +66,18 @@ def test_a_world_is_one_closed_free_region_of_its_drawn_length(manifest) -> None
         assert set(np.unique(data)) == {CellState.FREE, CellState.OCCUPIED}
         reachable = reachable_area(gt, default_start(gt, 0.2), 0.2)
         assert reachable.any() and not (reachable & (data != CellState.FREE)).any()
+
+
+def test_each_world_is_the_last_snapshot_of_its_first_run(manifest) -> None:
+    path, rows = manifest
+    train = [row for row in rows if row["split"] == "train"]
+    runs: dict[str, dict[str, list[dict[str, str]]]] = {}
+    for row in train:
+        runs.setdefault(row["building"], {}).setdefault(row["run"], []).append(row)
+    assert any(len(by_run) > 1 for by_run in runs.values())  # the choice of run is exercised
+    expected = {building: path.parent / max(by_run[min(by_run)], key=lambda row: float(row["time_s"]))["path"]
+                for building, by_run in runs.items()}
+    assert last_maps(path) == expected
 
 
 def test_rays_and_stray_free_pixels_are_not_rooms() -> None:
